@@ -8,8 +8,14 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import all as mavlink
 
-from mavdq.sim.autopilot import build_autopilot
-from mavdq.sim.autopilot.codec import AutopilotCodec, SigningSetup, crc_mcrf4xx
+from mavdq.sim.autopilot import build_autopilot, telemetry
+from mavdq.sim.autopilot.codec import (
+    AutopilotCodec,
+    FramePlan,
+    SigningSetup,
+    _crc_mcrf4xx_binascii,
+    crc_mcrf4xx,
+)
 from mavdq.sim.autopilot.streams import STREAMABLE
 
 
@@ -17,6 +23,7 @@ from mavdq.sim.autopilot.streams import STREAMABLE
 def test_crc_matches_pymavlink_x25(length: int) -> None:
     data = os.urandom(length)
     assert crc_mcrf4xx(data) == mavlink._x25crc_slow(data).crc
+    assert _crc_mcrf4xx_binascii(data) == mavlink._x25crc_slow(data).crc  # the fallback
 
 
 def _reference_pack(msg: Any, seq: int) -> bytes:
@@ -64,6 +71,48 @@ def test_every_streamed_message_encodes_like_pymavlink_and_decodes() -> None:
             (decoded,) = parser.parse_buffer(data)
             assert decoded.get_msgId() == msg_id
         assert len(autopilot._builders) == len(STREAMABLE)
+
+
+@pytest.mark.parametrize(
+    "plan, values",
+    [
+        (telemetry.ATTITUDE, (1234, 0.1, -0.2, 3.0, 0.01, 0.0, -0.5)),
+        (telemetry.ATTITUDE, (1234, 0.1, -0.2, 3.0, 0.01, 0.5, 0.0)),  # trailing zeros cut
+        (telemetry.LOCAL_POSITION_NED, (10, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)),  # all but t zero
+        (telemetry.LOCAL_POSITION_NED, (0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)),  # all zero: 1 byte
+        (telemetry.LOCAL_POSITION_NED, (2**32 - 1, 1.5, -2.5, -3.0, 0.1, 0.2, -0.3)),
+    ],
+)
+def test_framing_from_values_is_byte_identical_to_pymavlink(plan: Any, values: tuple) -> None:
+    codec = AutopilotCodec()
+    codec.mav.seq = 255
+    assert codec.encode_values(plan, values) == _reference_pack(plan.message(*values), 255)
+    assert codec.mav.seq == 0
+
+
+def test_framing_from_values_signs_when_signing_is_on() -> None:
+    codec = AutopilotCodec(signing=SigningSetup(bytes(range(32)), initial_timestamp=5))
+    data = codec.encode_values(telemetry.ATTITUDE, (1, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0))
+    receiver = mavlink.MAVLink(None)
+    receiver.signing.secret_key = bytes(range(32))
+    (msg,) = receiver.parse_buffer(data)
+    assert msg.get_type() == "ATTITUDE" and data[2] & mavlink.MAVLINK_IFLAG_SIGNED
+
+
+def test_frame_plans_refuse_messages_whose_wire_order_differs() -> None:
+    with pytest.raises(ValueError, match="wire order"):
+        FramePlan.for_message(mavlink.MAVLink_attitude_target_message)  # q[4] is an array
+
+
+def test_streamed_frames_are_the_builders_messages() -> None:
+    """ATTITUDE and LOCAL_POSITION_NED skip the message object: same bytes either way."""
+    for flavour in ("px4", "ardupilot"):
+        autopilot = build_autopilot(flavour, scenario="noisy")
+        autopilot.advance(autopilot.fcfg.estimator_ready_s + 0.5)
+        for msg_id, framer in autopilot._framers.items():
+            seq = autopilot.codec.mav.seq
+            data = framer()
+            assert data == _reference_pack(autopilot._builders[msg_id](), seq)
 
 
 def _attitude_target_frame(client: Any, thrust: float = 0.55) -> bytes:

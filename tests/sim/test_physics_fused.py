@@ -167,6 +167,25 @@ def test_measured_state_is_sensor_model_on_the_true_state(
         assert plant.measured_state() == model.measure(plant.true_state())
 
 
+@pytest.mark.parametrize("scenario", ["calm", "default", "noisy"])
+def test_measured_kinematics_are_measured_states_fields(
+    mock_config: Callable[[str], MockConfig], scenario: str
+) -> None:
+    """The face's per-tick read draws the same noise and gives the same numbers."""
+    cfg = mock_config(scenario)
+    full, lean = Plant(cfg, seed=3), Plant(cfg, seed=3)
+    for i in range(600):
+        for p in (full, lean):
+            p.set_armed(True)
+            p.set_rate_setpoint((0.3 * math.sin(i), 0.2, -0.1), 0.65)
+            p.step(0.01)
+        s = full.measured_state()
+        expected = (s.position_ned, s.velocity_ned, s.quaternion, s.body_rates_frd, s.euler)
+        assert lean.measured_kinematics() == expected
+        assert lean.landed == s.landed
+    assert not full.landed  # it did fly: the comparison covered the airborne case
+
+
 def _desaturate_reference(
     alloc: Allocator, sp: list[float], roll: float, pitch: float, yaw: float
 ) -> tuple[tuple[float, ...], tuple[bool, ...]]:

@@ -51,6 +51,8 @@ from mavdq.sim.autopilot.streams import NAME_OF, STREAMABLE, StreamScheduler
 from mavdq.sim.autopilot.telemetry import Snapshot
 
 EPS = 1e-9
+_DIRECT_CONTROLS = frozenset({DirectRates, DirectAttitude, DirectTorque})
+"""Client setpoints applied as they arrive (``Control`` classes are final dataclasses)."""
 
 
 class MockAutopilot:
@@ -138,6 +140,16 @@ class MockAutopilot:
             mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self._build_autopilot_version,
             mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: lambda: telemetry.system_time(self.now),
         }
+        # The 100 Hz+ streams, framed from field values without a pymavlink message
+        # (same bytes as their builders' messages through ``codec.encode``).
+        self._framers: dict[int, Callable[[], bytes]] = {
+            mavlink.MAVLINK_MSG_ID_ATTITUDE: lambda: self.codec.encode_values(
+                telemetry.ATTITUDE, telemetry.attitude_fields(self.snapshot())
+            ),
+            mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: lambda: self.codec.encode_values(
+                telemetry.LOCAL_POSITION_NED, telemetry.local_position_ned_fields(self.snapshot())
+            ),
+        }
         plant.set_armed(False)
         self._apply_idle()
 
@@ -157,20 +169,13 @@ class MockAutopilot:
 
     def snapshot(self) -> Snapshot:
         """The measured state at the current time (cached: several streams fire together)."""
-        t = self.now
+        plant = self.plant
+        t = plant.t
         cached = self._snapshot_cache
         if cached is not None and cached[0] == t:
             return cached[1]
-        s = self.plant.measured_state()
-        snap = Snapshot(
-            t - self.boot_t,
-            tuple(s.position_ned),  # type: ignore[arg-type]
-            tuple(s.velocity_ned),  # type: ignore[arg-type]
-            tuple(s.quaternion),  # type: ignore[arg-type]
-            tuple(s.body_rates_frd),  # type: ignore[arg-type]
-            tuple(s.euler),  # type: ignore[arg-type]
-            bool(s.landed),
-        )
+        position, velocity, quaternion, rates, euler = plant.measured_kinematics()
+        snap = Snapshot(t - self.boot_t, position, velocity, quaternion, rates, euler, plant.landed)
         self._snapshot_cache = (t, snap)
         return snap
 
@@ -182,7 +187,7 @@ class MockAutopilot:
 
     def receive(self, data: bytes, now: float) -> None:
         """Bytes from the client at simulated time ``now``."""
-        if now <= self.now + EPS:
+        if now <= self.plant.t + EPS:
             self._process_bytes(data)
         else:
             self._seq += 1
@@ -194,10 +199,12 @@ class MockAutopilot:
         # clock, queues and scheduler are read as attributes, not through properties.
         out: list[tuple[float, bytes]] = []
         limit = until - EPS
+        plant = self.plant
+        dt = self.dt
+        outbox = self._outbox  # (reboot clears the queues in place, never replaces them)
+        inbox = self._inbox
         while True:
-            plant = self.plant
             t = plant.t
-            outbox = self._outbox
             if outbox and outbox[0][0] <= t + EPS:
                 due = t + EPS
                 while outbox and outbox[0][0] <= due:
@@ -209,22 +216,22 @@ class MockAutopilot:
                 return out
             # Step on the physics grid: to the first step at or after an event, but never
             # past ``until`` when ``until`` is all that is left.
-            dt = self.dt
             steps = math.floor((until - t) / dt + 1e-6)
             if steps <= 0:
                 return out  # ``until`` falls inside the current physics step
             target = self._next_control_t
-            next_stream = self.streams.next_due
+            next_stream = self.streams.next_due  # (a reboot replaces the scheduler)
             if next_stream < target:
                 target = next_stream
-            inbox = self._inbox
             if inbox and inbox[0][0] < target:
                 target = inbox[0][0]
             if outbox and outbox[0][0] < target:
                 target = outbox[0][0]
             if target < limit:
-                steps = min(steps, max(1, math.ceil((target - t) / dt - 1e-6)))
-            plant.advance_to(t + steps * dt)
+                to_event = math.ceil((target - t) / dt - 1e-6)
+                if to_event < steps:
+                    steps = to_event if to_event > 1 else 1
+            plant.run_steps(steps)
             self._run_events()
 
     def _run_events(self) -> None:
@@ -252,15 +259,21 @@ class MockAutopilot:
         """Queue a message for the client, delivered after the link's latency."""
         if self._down_until > self.plant.t:
             return  # rebooting: nothing goes out
+        self._queue_frame(self.codec.encode(msg))
+
+    def _queue_frame(self, data: bytes) -> None:
         self._seq += 1
-        heapq.heappush(
-            self._outbox, (self.now + self.link.latency_s, self._seq, self.codec.encode(msg))
-        )
+        heapq.heappush(self._outbox, (self.plant.t + self.link.latency_s, self._seq, data))
 
     def _emit_stream(self, msg_id: int) -> None:
-        if msg_id in GAPPED_STREAMS and self.link.silenced(self.now):
+        if msg_id in GAPPED_STREAMS and self.link.silenced(self.plant.t):
             return
         if not self.stream_allowed(msg_id):
+            return
+        framer = self._framers.get(msg_id)
+        if framer is not None:
+            if self._down_until <= self.plant.t:
+                self._queue_frame(framer())
             return
         msg = self._builders[msg_id]()
         if msg is not None:
@@ -285,10 +298,9 @@ class MockAutopilot:
     def _process_bytes(self, data: bytes) -> None:
         if self._down_until > self.plant.t:
             return  # rebooting: nothing is heard
+        handlers = self._handlers
         for msg in self.codec.decode(data):
-            if msg.get_type() == "BAD_DATA":
-                continue
-            handler = self._handlers.get(msg.get_msgId())
+            handler = handlers.get(msg.get_msgId())  # BAD_DATA (id -1) has none: ignored
             if handler is not None:
                 handler(msg)
 
@@ -477,19 +489,24 @@ class MockAutopilot:
         return UNSUPPORTED if self.flavour == "ardupilot" else TEMPORARILY_REJECTED
 
     def _on_set_attitude_target(self, msg: Any) -> None:
-        if not self._for_us(msg.target_system, msg.target_component):
+        # every setpoint comes through here (100 Hz+): _for_us, inlined
+        ts, tc = msg.target_system, msg.target_component
+        if (ts and ts != self.codec.system_id) or (tc and tc != self.codec.component_id):
             return
         q = msg.q
+        q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
         rates = (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate)
+        thrust = msg.thrust
         # a finite sum means every term is finite (NaN and inf propagate; PX4 and
         # ArduPilot drop non-finite targets); only a huge finite overflow needs the slow check
-        total = q[0] + q[1] + q[2] + q[3] + rates[0] + rates[1] + rates[2] + msg.thrust
-        if not math.isfinite(total) and not all(math.isfinite(v) for v in (*q, *rates, msg.thrust)):
+        total = q0 + q1 + q2 + q3 + rates[0] + rates[1] + rates[2] + thrust
+        if not math.isfinite(total) and not all(
+            math.isfinite(v) for v in (q0, q1, q2, q3, *rates, thrust)
+        ):
             return
-        target = AttitudeTarget(
-            self.plant.t, msg.type_mask, (q[0], q[1], q[2], q[3]), rates, msg.thrust
+        self.on_attitude_target(
+            AttitudeTarget(self.plant.t, msg.type_mask, (q0, q1, q2, q3), rates, thrust)
         )
-        self.on_attitude_target(target)
 
     def set_torque_input(self, torque_frd: tuple[float, float, float], thrust_n: float) -> None:
         """The paper's torque-level input, in-process beside the MAVLink one (``input: torque``).
@@ -614,7 +631,7 @@ class MockAutopilot:
         if not landed or not self.armed:
             self.landed_since = now
         self.link.update(now, dt, not landed)
-        if self.estimator_ready and self.home_ned is None:
+        if self.home_ned is None and self.estimator_ready:
             self.home_ned = self.snapshot().position_ned
             self.on_estimator_ready()
         self.tick(dt, landed)
@@ -632,7 +649,7 @@ class MockAutopilot:
         if not self.armed or isinstance(control, Idle):
             self._apply_idle()
             return
-        if isinstance(control, (DirectRates, DirectAttitude, DirectTorque)):
+        if type(control) in _DIRECT_CONTROLS:
             return  # applied when the setpoint arrived
         s = self.snapshot()
         hover = self.hover_thrust_param()

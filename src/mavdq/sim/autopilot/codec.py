@@ -4,11 +4,13 @@ The dialect is pymavlink's ``all`` (common + ardupilotmega + development), the s
 mavdq's client link uses, so PX4's ``CURRENT_MODE`` and ArduPilot's extensions both
 encode. Signing (issue 5) plugs in here and nowhere else: pass a ``SigningSetup``.
 
-Speed: the mock frames every packet itself (struct + a C-speed CRC) instead of
-pymavlink's ``pack``, whose CRC runs in pure Python without the optional ``fastcrc``;
-the bytes are identical (tests/sim/test_autopilot_codec.py). Inbound, the hot
-SET_ATTITUDE_TARGET is unpacked directly when it arrives as one whole unsigned frame;
-everything else goes through pymavlink's parser. With signing on, pymavlink does all.
+Speed (issue 3's lockstep benchmark): the mock frames every packet itself (struct + a
+C-speed CRC) instead of pymavlink's ``pack``; the bytes are identical
+(tests/sim/test_autopilot_codec.py). The streamed hot messages skip the pymavlink
+message object too: ``encode_values`` frames a :class:`FramePlan` straight from field
+values, header and payload in one ``struct`` call. Inbound, the hot SET_ATTITUDE_TARGET
+is unpacked directly when it arrives as one whole unsigned frame; everything else goes
+through pymavlink's parser. With signing on, pymavlink does all.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import operator
 import struct
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 from pymavlink.dialects.v20 import all as mavlink
 
@@ -32,14 +34,23 @@ _CRC = struct.Struct("<H")
 _REVERSED_BITS = bytes(int(f"{i:08b}"[::-1], 2) for i in range(256))
 
 
-def crc_mcrf4xx(data: bytes) -> int:
-    """CRC-16/MCRF4XX (MAVLink's X.25 CRC) at C speed.
+def _crc_mcrf4xx_binascii(data: bytes) -> int:
+    """CRC-16/MCRF4XX (MAVLink's X.25 CRC) at C speed from the standard library.
 
     MCRF4XX is CRC-CCITT with reflected input and output; ``binascii.crc_hqx`` is the
     unreflected one, so reflect every byte going in and the 16-bit result coming out.
     """
-    crc = binascii.crc_hqx(data.translate(_REVERSED_BITS), 0xFFFF)
+    crc = binascii.crc_hqx(bytes(data).translate(_REVERSED_BITS), 0xFFFF)
     return (_REVERSED_BITS[crc & 0xFF] << 8) | _REVERSED_BITS[crc >> 8]
+
+
+try:  # pymavlink (>= 2.4.4x) depends on fastcrc and uses the same function
+    from fastcrc.crc16 import mcrf4xx as _fastcrc_mcrf4xx
+except ImportError:  # pragma: no cover - older pymavlink without fastcrc
+    _fastcrc_mcrf4xx = None
+
+crc_mcrf4xx: Callable[[bytes], int] = _fastcrc_mcrf4xx or _crc_mcrf4xx_binascii
+"""CRC-16/MCRF4XX of a bytes-like object: fastcrc's (3x cheaper) when installed."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -101,6 +112,40 @@ def _plan_for(cls: type) -> _Plan:
 
 _PLANS: dict[type, _Plan] = {}
 
+
+@dataclass(frozen=True, slots=True)
+class FramePlan:
+    """A fixed-layout message framed in one ``struct`` call, header and payload together.
+
+    Only for messages whose constructor order is their wire order and that have no
+    arrays or strings (ATTITUDE, LOCAL_POSITION_NED: a uint32 then floats), so field
+    values go straight from the caller into the frame.
+    """
+
+    message: type
+    frame: struct.Struct
+    payload_len: int
+    msg_id_low: int
+    msg_id_high: int
+    crc_extra: bytes
+
+    @classmethod
+    def for_message(cls, message: type) -> FramePlan:
+        names = list(message.ordered_fieldnames)  # type: ignore[attr-defined]
+        if names != list(message.fieldnames) or any(message.array_lengths):  # type: ignore[attr-defined]
+            raise ValueError(f"{message.__name__}: wire order differs or has arrays")
+        payload = message.unpacker  # type: ignore[attr-defined]
+        msg_id: int = message.id  # type: ignore[attr-defined]
+        return cls(
+            message,
+            struct.Struct(_HEADER.format + payload.format.lstrip("<")),
+            payload.size,
+            msg_id & 0xFFFF,
+            msg_id >> 16,
+            bytes([message.crc_extra]),  # type: ignore[attr-defined]
+        )
+
+
 # SET_ATTITUDE_TARGET wire layout (common.xml): time_boot_ms, q[4], rates, thrust,
 # target_system, target_component, type_mask; 39 bytes, CRC extra 49.
 _SAT = mavlink.MAVLink_set_attitude_target_message
@@ -109,9 +154,11 @@ _SAT_LEN = _SAT.unpacker.size
 _SAT_CRC_EXTRA = bytes([_SAT.crc_extra])
 
 
-@dataclass(frozen=True, slots=True)
-class FastAttitudeTarget:
-    """SET_ATTITUDE_TARGET unpacked without pymavlink (same attribute names)."""
+class FastAttitudeTarget(NamedTuple):
+    """SET_ATTITUDE_TARGET unpacked without pymavlink (same attribute names).
+
+    A NamedTuple: a frozen dataclass costs three times more to build, once per setpoint.
+    """
 
     src_system: int
     src_component: int
@@ -183,30 +230,65 @@ class AutopilotCodec:
         """One MAVLink 2 frame; the sequence number advances here (``pack`` does not)."""
         mav = self.mav
         if self.signed:
-            if self._wall_clock is not None:
-                stamp = int((self._wall_clock() - SIGNING_EPOCH_S) * 100_000)
-                mav.signing.timestamp = max(mav.signing.timestamp, stamp)
-            data: bytes = msg.pack(mav)
-        else:
-            cls = type(msg)
-            plan = _PLANS.get(cls)
-            if plan is None:
-                plan = _PLANS[cls] = _plan_for(cls)
-            payload = plan.packer.pack(*plan.values(msg)).rstrip(b"\0") or b"\0"
-            msg_id = plan.msg_id
-            header = _HEADER.pack(
+            return self._signed(msg)
+        cls = type(msg)
+        plan = _PLANS.get(cls)
+        if plan is None:
+            plan = _PLANS[cls] = _plan_for(cls)
+        payload = plan.packer.pack(*plan.values(msg)).rstrip(b"\0") or b"\0"
+        msg_id = plan.msg_id
+        seq = mav.seq
+        mav.seq = (seq + 1) & 0xFF
+        body = (
+            _HEADER.pack(
                 _MAGIC_V2,
                 len(payload),
                 0,
                 0,
-                mav.seq,
+                seq,
                 self.system_id,
                 self.component_id,
                 msg_id & 0xFFFF,
                 msg_id >> 16,
             )
-            body = header + payload
-            data = body + _CRC.pack(crc_mcrf4xx(body[1:] + plan.crc_extra))
+            + payload
+        )
+        return body + _CRC.pack(crc_mcrf4xx(body[1:] + plan.crc_extra))
+
+    def encode_values(self, plan: FramePlan, values: tuple[Any, ...]) -> bytes:
+        """``encode(plan.message(*values))`` without building the pymavlink message.
+
+        ``values`` in the message's constructor order (which a :class:`FramePlan`
+        guarantees is its wire order). Same bytes as :meth:`encode`.
+        """
+        if self.signed:
+            return self._signed(plan.message(*values))
+        mav = self.mav
+        seq = mav.seq
+        mav.seq = (seq + 1) & 0xFF
+        body = plan.frame.pack(
+            _MAGIC_V2,
+            plan.payload_len,
+            0,
+            0,
+            seq,
+            self.system_id,
+            self.component_id,
+            plan.msg_id_low,
+            plan.msg_id_high,
+            *values,
+        )
+        if body[-1] == 0:  # MAVLink 2 drops the payload's trailing zero bytes
+            payload = body[10:].rstrip(b"\0") or b"\0"
+            body = bytes([_MAGIC_V2, len(payload)]) + body[2:10] + payload
+        return body + _CRC.pack(crc_mcrf4xx(body[1:] + plan.crc_extra))
+
+    def _signed(self, msg: Any) -> bytes:
+        mav = self.mav
+        if self._wall_clock is not None:
+            stamp = int((self._wall_clock() - SIGNING_EPOCH_S) * 100_000)
+            mav.signing.timestamp = max(mav.signing.timestamp, stamp)
+        data: bytes = msg.pack(mav)
         mav.seq = (mav.seq + 1) & 0xFF
         return data
 
@@ -223,18 +305,22 @@ class AutopilotCodec:
     def _fast_attitude_target(self, data: bytes) -> FastAttitudeTarget | None:
         """A whole, unsigned, CRC-valid SET_ATTITUDE_TARGET frame, else None."""
         length = data[1]
+        mav = self.mav
         if (
             data[2] != 0
             or len(data) != length + 12
             or (data[7] | (data[8] << 8) | (data[9] << 16)) != _SAT_ID
-            or self.mav.buf_len() != 0  # mid-frame bytes waiting in pymavlink's parser
+            or len(mav.buf) != mav.buf_index  # pymavlink's buf_len(): mid-frame bytes wait
         ):
             return None
-        body = data[1 : 10 + length]
-        if crc_mcrf4xx(body + _SAT_CRC_EXTRA) != data[10 + length] | (data[11 + length] << 8):
+        end = 10 + length
+        if crc_mcrf4xx(data[1:end] + _SAT_CRC_EXTRA) != data[end] | (data[end + 1] << 8):
             return None
-        payload = data[10 : 10 + length].ljust(_SAT_LEN, b"\0")
-        t, w, x, y, z, p, q, r, thrust, tsys, tcomp, mask = _SAT.unpacker.unpack(payload)
+        if length == _SAT_LEN:
+            fields = _SAT.unpacker.unpack_from(data, 10)
+        else:  # MAVLink 2 truncated the payload's trailing zeros
+            fields = _SAT.unpacker.unpack(data[10:end].ljust(_SAT_LEN, b"\0"))
+        t, w, x, y, z, p, q, r, thrust, tsys, tcomp, mask = fields
         return FastAttitudeTarget(
             data[5], data[6], t, (w, x, y, z), p, q, r, thrust, tsys, tcomp, mask
         )

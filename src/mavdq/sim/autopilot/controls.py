@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from pymavlink.dialects.v20 import all as mavlink
 
 from mavdq.sim.autopilot.guidance import HoldTarget, Quat
 
 
-@dataclass(frozen=True, slots=True)
-class AttitudeTarget:
-    """A decoded SET_ATTITUDE_TARGET with its type_mask (common.xml ATTITUDE_TARGET_TYPEMASK)."""
+class AttitudeTarget(NamedTuple):
+    """A decoded SET_ATTITUDE_TARGET with its type_mask (common.xml ATTITUDE_TARGET_TYPEMASK).
+
+    A NamedTuple (immutable, and a third of a frozen dataclass's cost to build): one
+    arrives with every setpoint.
+    """
 
     t: float
     type_mask: int

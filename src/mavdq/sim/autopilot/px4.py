@@ -78,6 +78,13 @@ STANDARD_MODES: dict[Mode, int] = {
     TAKEOFF: mavlink.MAV_STANDARD_MODE_TAKEOFF,
     RTL: mavlink.MAV_STANDARD_MODE_SAFE_RECOVERY,
 }
+_ATTITUDE_IGNORE = mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
+_THRUST_IGNORE = mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
+_ROLL_PITCH_RATE_IGNORE = (
+    mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+    | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+)
+_YAW_RATE_IGNORE = mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
 RTL_ARRIVAL_RADIUS_M = 0.5  # start descending once this close to home
 TAKEOFF_REACHED_M = 0.15  # AUTO.TAKEOFF hands over to HOLD within this of the target
 
@@ -157,42 +164,42 @@ class Px4Autopilot(MockAutopilot):
 
     def offboard_signal(self) -> bool:
         """offboardCheck.cpp: a setpoint that sets attitude or body rates, and is recent."""
-        target = self.last_target
-        if target is None or not self._counts_as_offboard(target):
+        target = self.last_target  # only targets that count are kept (on_attitude_target)
+        if target is None:
             return False
-        return self.now < target.t + self.params.get("COM_OF_LOSS_T")
-
-    @staticmethod
-    def _counts_as_offboard(target: AttitudeTarget) -> bool:
-        if not target.attitude_ignored:
-            return True
-        return not target.rate_ignored(0) and not target.rate_ignored(1)
+        return self.plant.t < target.t + self.params.get("COM_OF_LOSS_T")
 
     def on_attitude_target(self, target: AttitudeTarget) -> None:
-        if not self._counts_as_offboard(target):
-            return  # PX4 publishes no offboard_control_mode for such a message
-        if not target.attitude_ignored:
-            norm = math.sqrt(sum(c * c for c in target.q))
+        # every setpoint comes through here (100 Hz+): the type_mask bits read directly
+        mask = target.type_mask
+        if mask & _ATTITUDE_IGNORE:
+            if mask & _ROLL_PITCH_RATE_IGNORE:
+                return  # PX4 publishes no offboard_control_mode for such a message
+        else:
+            w, x, y, z = target.q
+            norm = math.sqrt(w * w + x * x + y * y + z * z)
             if norm < 1e-6:
                 return  # no attitude in it: nothing PX4's attitude loop could follow
-            q = (target.q[0] / norm, target.q[1] / norm, target.q[2] / norm, target.q[3] / norm)
-            target = AttitudeTarget(target.t, target.type_mask, q, target.rates, target.thrust)
-        previous = self.last_target
-        if target.thrust_ignored:
+            q = (w / norm, x / norm, y / norm, z / norm)
+            target = AttitudeTarget(target.t, mask, q, target.rates, target.thrust)
+        if mask & _THRUST_IGNORE:
+            previous = self.last_target
             thrust = previous.thrust if previous is not None else 0.0
-            target = AttitudeTarget(target.t, target.type_mask, target.q, target.rates, thrust)
+            target = AttitudeTarget(target.t, mask, target.q, target.rates, thrust)
         self.last_target = target
         if self.mode == OFFBOARD:
             self._apply_offboard(target)
 
     def _apply_offboard(self, target: AttitudeTarget) -> None:
-        if not target.attitude_ignored:
+        mask = target.type_mask
+        if not mask & _ATTITUDE_IGNORE:
             self.control = DirectAttitude(target.q, target.thrust)
             if self.armed:
                 self.plant.set_attitude_setpoint(target.q, target.thrust)
         else:
-            yaw_rate = 0.0 if target.rate_ignored(2) else target.rates[2]
-            rates = (target.rates[0], target.rates[1], yaw_rate)
+            rates = target.rates
+            if mask & _YAW_RATE_IGNORE:
+                rates = (rates[0], rates[1], 0.0)
             self.control = DirectRates(rates, target.thrust)
             if self.armed:
                 self.plant.set_rate_setpoint(rates, target.thrust)
@@ -331,10 +338,11 @@ class Px4Autopilot(MockAutopilot):
             if not self.armed:
                 return
         if self.taken_off_since_arming:
-            disarm_land = self.params.get("COM_DISARM_LAND")
-            if disarm_land > 0.0 and landed and self.landed_for() >= disarm_land:
-                self.disarm("auto disarm on land")
-                return
+            if landed:
+                disarm_land = self.params.get("COM_DISARM_LAND")
+                if disarm_land > 0.0 and self.landed_for() >= disarm_land:
+                    self.disarm("auto disarm on land")
+                    return
         else:
             preflight = self.params.get("COM_DISARM_PRFLT")
             if preflight > 0.0 and self.now - self.armed_at >= preflight:

@@ -12,6 +12,7 @@ from typing import NamedTuple
 
 from pymavlink.dialects.v20 import all as mavlink
 
+from mavdq.sim.autopilot.codec import FramePlan
 from mavdq.sim.autopilot.config import HomeConfig
 
 EARTH_RADIUS_M = 6_378_137.0  # WGS-84 equatorial radius; flat-earth offsets near home
@@ -67,19 +68,23 @@ class Snapshot(NamedTuple):
     landed: bool
 
 
-_ATTITUDE = mavlink.MAVLink_attitude_message
-_LOCAL_POSITION_NED = mavlink.MAVLink_local_position_ned_message
+ATTITUDE = FramePlan.for_message(mavlink.MAVLink_attitude_message)
+LOCAL_POSITION_NED = FramePlan.for_message(mavlink.MAVLink_local_position_ned_message)
 
 
 def _ms(t: float) -> int:
     return int(t * 1000.0) & 0xFFFFFFFF
 
 
-def attitude(s: Snapshot) -> mavlink.MAVLink_attitude_message:
+def attitude_fields(s: Snapshot) -> tuple[int, float, float, float, float, float, float]:
+    """ATTITUDE's fields (constructor order = wire order: see :data:`ATTITUDE`)."""
     roll, pitch, yaw = s.euler
     p, q, r = s.body_rates_frd
-    ms = int(s.t * 1000.0) & 0xFFFFFFFF  # _ms, inlined: streamed at 100 Hz and more
-    return _ATTITUDE(ms, roll, pitch, yaw, p, q, r)
+    return (int(s.t * 1000.0) & 0xFFFFFFFF, roll, pitch, yaw, p, q, r)  # _ms, inlined
+
+
+def attitude(s: Snapshot) -> mavlink.MAVLink_attitude_message:
+    return mavlink.MAVLink_attitude_message(*attitude_fields(s))
 
 
 def attitude_quaternion(s: Snapshot) -> mavlink.MAVLink_attitude_quaternion_message:
@@ -90,11 +95,17 @@ def attitude_quaternion(s: Snapshot) -> mavlink.MAVLink_attitude_quaternion_mess
     )
 
 
-def local_position_ned(s: Snapshot) -> mavlink.MAVLink_local_position_ned_message:
+def local_position_ned_fields(
+    s: Snapshot,
+) -> tuple[int, float, float, float, float, float, float]:
+    """LOCAL_POSITION_NED's fields (constructor order = wire order)."""
     x, y, z = s.position_ned
     vx, vy, vz = s.velocity_ned
-    ms = int(s.t * 1000.0) & 0xFFFFFFFF  # _ms, inlined
-    return _LOCAL_POSITION_NED(ms, x, y, z, vx, vy, vz)
+    return (int(s.t * 1000.0) & 0xFFFFFFFF, x, y, z, vx, vy, vz)  # _ms, inlined
+
+
+def local_position_ned(s: Snapshot) -> mavlink.MAVLink_local_position_ned_message:
+    return mavlink.MAVLink_local_position_ned_message(*local_position_ned_fields(s))
 
 
 def ned_to_geodetic(

@@ -40,8 +40,8 @@ from mavdq.sim.physics.motors import MotorLag, RotorForces
 from mavdq.sim.physics.params import MockConfig
 from mavdq.sim.physics.rate_control import I_FACTOR_RATE, RateController
 from mavdq.sim.physics.rigid_body import BodyParams, BodyState, G, level_state
-from mavdq.sim.physics.rotations import Quat, Vec3
-from mavdq.sim.physics.sensors import SensorModel
+from mavdq.sim.physics.rotations import Quat, Vec3, quat_to_euler
+from mavdq.sim.physics.sensors import Kinematics, SensorModel
 from mavdq.sim.physics.state import PlantState
 
 _RATE, _ATTITUDE, _TORQUE = 0, 1, 2
@@ -130,6 +130,11 @@ class Plant:
     def advance_to(self, t: float) -> None:
         """Run whole physics steps until the next one would pass ``t``."""
         n = math.floor((t - self.t) / self.physics_dt + _STEP_EPS)
+        if n > 0:
+            self._run(n)
+
+    def run_steps(self, n: int) -> None:
+        """Run ``n`` whole physics steps (none when ``n <= 0``)."""
         if n > 0:
             self._run(n)
 
@@ -270,6 +275,24 @@ class Plant:
             self._landed,
             self._armed,
         )
+
+    def measured_kinematics(self) -> Kinematics:
+        """``measured_state()``'s position, velocity, quaternion, rates and Euler angles only.
+
+        The MAVLink face's per-tick read: one noise draw, as ``measured_state`` makes,
+        without building the accelerations and motor outputs telemetry never shows.
+        """
+        s = self._body
+        sensors = self._sensors
+        if not sensors.silent:
+            return sensors.measure_kinematics(s)
+        q = (s[6], s[7], s[8], s[9])
+        return ((s[0], s[1], s[2]), (s[3], s[4], s[5]), q, (s[10], s[11], s[12]), quat_to_euler(q))
+
+    @property
+    def landed(self) -> bool:
+        """On the ground (the contact model's flag; no sensor noise on it)."""
+        return self._landed
 
     @property
     def turbulence_velocity_ned(self) -> Vec3:

@@ -14,8 +14,11 @@ import numpy as np
 
 from mavdq.sim.physics.allocation import Motors4
 from mavdq.sim.physics.params import Sensors
-from mavdq.sim.physics.rotations import Vec3
+from mavdq.sim.physics.rotations import Quat, Vec3, quat_to_euler
 from mavdq.sim.physics.state import PlantState
+
+Kinematics = tuple[Vec3, Vec3, Quat, Vec3, Vec3]
+"""(position_ned, velocity_ned, quaternion, body_rates_frd, euler): PlantState's order."""
 
 _NOISE_BLOCK = 512  # measurements' worth of normals per numpy call
 
@@ -77,6 +80,23 @@ class SensorModel:
 
         The plant's fast path: no true PlantState (and no true Euler angles) is built.
         """
+        return PlantState(
+            t,
+            *self.measure_kinematics(body),
+            acceleration_ned,
+            specific_force_frd,
+            motor_commands,
+            motor_outputs,
+            landed,
+            armed,
+        )
+
+    def measure_kinematics(self, body: tuple[float, ...]) -> Kinematics:
+        """(position, velocity, quaternion, body rates, Euler angles) as measured.
+
+        What telemetry publishes, without the accelerations and motors a PlantState
+        also carries: the MAVLink face takes one per telemetry tick.
+        """
         (
             pb0, pb1, pb2, ps, vb0, vb1, vb2, vs, ab0, ab1, ab2, at, rb0, rb1, rb2, rs
         ) = self._coeffs  # fmt: skip
@@ -96,24 +116,11 @@ class SensorModel:
         x = aw * bx + ax * bw + ay * bz - az * by
         y = aw * by - ax * bz + ay * bw + az * bx
         z = aw * bz + ax * by - ay * bx + az * bw
-        # quat_to_euler, unrolled
-        sp = 2.0 * (w * y - z * x)
-        euler = (
-            math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y)),
-            math.asin(1.0 if sp > 1.0 else (-1.0 if sp < -1.0 else sp)),
-            math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)),
-        )
-        return PlantState(
-            t,
+        q = (w, x, y, z)
+        return (
             (p0 + pb0 + ps * n0, p1 + pb1 + ps * n1, p2 + pb2 + ps * n2),
             (v0 + vb0 + vs * n3, v1 + vb1 + vs * n4, v2 + vb2 + vs * n5),
-            (w, x, y, z),
+            q,
             (w0 + rb0 + rs * n9, w1 + rb1 + rs * n10, w2 + rb2 + rs * n11),
-            euler,
-            acceleration_ned,
-            specific_force_frd,
-            motor_commands,
-            motor_outputs,
-            landed,
-            armed,
+            quat_to_euler(q),
         )
