@@ -4,7 +4,9 @@ Run: ``python benchmarks/bench_plant.py [--seconds 20] [--runs 5]``. Target
 (issue 3): ≤ 10 µs per 500 Hz step in CPython, including the rate loop and
 motors, so that the whole mock (with MAVLink at 100 Hz) runs ≥ 100x real time.
 Each case flies a gentle manoeuvre (rates/attitude/torque changing at 50 Hz,
-as a controller would send them) and reads ``measured_state`` at 100 Hz.
+as a controller would send them) and reads ``measured_state`` at 100 Hz, once with
+the stepping kernel as installed (mypyc-compiled where the build could) and once
+with its source interpreted, side by side.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from mavdq.sim.physics import G, MockConfig, Plant, load_mock_config
+from mavdq.sim.physics import G, MockConfig, Plant, kernel_select, load_mock_config
 from mavdq.sim.physics.rotations import quat_from_euler
 
 CONFIG = Path(__file__).resolve().parents[1] / "configs" / "mock-x650.yaml"
@@ -42,9 +44,17 @@ def _configs(scenario: str) -> MockConfig:
     return load_mock_config(CONFIG, scenario)
 
 
-def fly(scenario: str, command: Callable[[Plant, float], None], seconds: float) -> float:
+KERNELS: dict[str, Callable[..., None]] = {
+    "installed": kernel_select.KERNEL.run_steps,
+    "source": kernel_select.load_source().run_steps,
+}
+
+
+def fly(
+    scenario: str, command: Callable[[Plant, float], None], seconds: float, kernel: str
+) -> float:
     """Wall seconds to fly ``seconds`` of simulated time (config parsed beforehand)."""
-    plant = Plant(_configs(scenario), seed=0)
+    plant = Plant(_configs(scenario), seed=0, kernel=KERNELS[kernel])
     plant.reset(position_ned=(0.0, 0.0, -50.0), airborne=True, thrust_for_hover=True)
     start = time.perf_counter()
     t0 = plant.t
@@ -74,13 +84,21 @@ def main() -> None:
     ]
     print(f"physics {physics_hz:g} Hz, {args.seconds:g} s simulated per run, median of {args.runs}")
     print("(best of the runs in brackets: this machine is shared, the median is the honest figure)")
-    print(f"{'scenario':<12} {'input':<9} {'us/step':>16} {'sim s / wall s':>16}")
+    print(f"installed kernel: {kernel_select.KERNEL_KIND}; source: interpreted")
+    print(
+        f"{'scenario':<12} {'input':<9} {'kernel':<10} {'us/step':>16} {'sim s / wall s':>16} "
+        f"{'source / installed':>18}"
+    )
     for scenario, label, command in cases:
-        walls = [fly(scenario, command, args.seconds) for _ in range(args.runs)]
-        med, best = statistics.median(walls), min(walls)
-        us = f"{med / steps * 1e6:.2f} ({best / steps * 1e6:.2f})"
-        speed = f"{args.seconds / med:.0f} ({args.seconds / best:.0f})"
-        print(f"{scenario:<12} {label:<9} {us:>16} {speed:>16}")
+        medians: dict[str, float] = {}
+        for kernel in KERNELS:
+            walls = [fly(scenario, command, args.seconds, kernel) for _ in range(args.runs)]
+            med, best = statistics.median(walls), min(walls)
+            medians[kernel] = med
+            us = f"{med / steps * 1e6:.2f} ({best / steps * 1e6:.2f})"
+            speed = f"{args.seconds / med:.0f} ({args.seconds / best:.0f})"
+            ratio = f"{medians['source'] / medians['installed']:.1f}x" if kernel == "source" else ""
+            print(f"{scenario:<12} {label:<9} {kernel:<10} {us:>16} {speed:>16} {ratio:>18}")
 
 
 if __name__ == "__main__":

@@ -10,7 +10,9 @@ thrust, type_mask 128), so 100 Hz of setpoints are decoded by the mock as well.
     python benchmarks/bench_sim.py [--seconds 60] [--scenario default] [--runs 5] [--profile]
 
 Prints a table (median of ``--runs``, best in brackets); ``--profile`` adds where the
-time goes (plant physics vs the MAVLink face).
+time goes (plant physics vs the MAVLink face). Every case runs twice, side by side: with
+the physics kernel as installed (mypyc-compiled where the build could) and with its
+source interpreted, the speed of a machine without a C compiler.
 """
 
 from __future__ import annotations
@@ -20,12 +22,21 @@ import cProfile
 import pstats
 import statistics
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 from pymavlink.dialects.v20 import all as mavlink
 
-from mavdq.sim.autopilot import build_autopilot
+from mavdq.sim.autopilot import create_autopilot, load_autopilot_config
 from mavdq.sim.lockstep import LockstepMock
+from mavdq.sim.physics import Plant, kernel_select, load_mock_config
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+KERNELS: dict[str, Callable[..., None]] = {
+    "installed": kernel_select.KERNEL.run_steps,
+    "source": kernel_select.load_source().run_steps,
+}
 
 TELEMETRY_HZ = 100.0
 QUIET = ("ATTITUDE_QUATERNION", "GLOBAL_POSITION_INT")  # PX4 defaults the spec run leaves out
@@ -46,8 +57,11 @@ def _command(cli: mavlink.MAVLink, command: int, *params: float) -> bytes:
     return cli.command_long_encode(1, 1, command, 0, *p).pack(cli)
 
 
-def run(seconds: float, scenario: str, default_streams: bool) -> Result:
-    autopilot = build_autopilot("px4", scenario=scenario, seed=1)
+def run(seconds: float, scenario: str, default_streams: bool, kernel: str = "installed") -> Result:
+    plant_cfg = load_mock_config(CONFIGS / "mock-x650.yaml", scenario)
+    plant = Plant(plant_cfg, seed=1, kernel=KERNELS[kernel])
+    autopilot_cfg = load_autopilot_config(CONFIGS / "mock-autopilot.yaml")
+    autopilot = create_autopilot("px4", plant, autopilot_cfg)
     mock = LockstepMock(autopilot)
     cli = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
     cli.robust_parsing = True
@@ -105,7 +119,7 @@ def run(seconds: float, scenario: str, default_streams: bool) -> Result:
                     )
             msg = parse_char(b"") if cli.buf_len() else None  # a datagram with two frames
     wall = time.perf_counter() - t0
-    label = f"{scenario}, {'PX4 default streams +' if default_streams else 'only'} ATT+LPN 100 Hz"
+    label = f"{scenario}, {'PX4 defaults +' if default_streams else 'only'} ATT+LPN, {kernel}"
     if not (armed and offboard):
         label += " (did not reach offboard!)"
     height = -autopilot.plant.true_state().position_ned[2]
@@ -145,21 +159,29 @@ def main() -> None:
 
     cases = [(args.scenario, False), (args.scenario, True), ("calm", False)]
     print(f"median of {args.runs} runs (best in brackets): this machine is shared")
+    print(f"installed kernel: {kernel_select.KERNEL_KIND}; source: interpreted")
     print(
-        f"{'run':<52} {'sim s':>6} {'wall s':>14} {'x real':>13} "
+        f"{'run':<46} {'sim s':>6} {'wall s':>14} {'x real':>13} "
         f"{'pkts out':>8} {'pkts in':>7} {'height':>6}"
     )
     for scenario, default_streams in cases:
-        results = [run(args.seconds, scenario, default_streams) for _ in range(args.runs)]
-        walls = [r.wall_s for r in results]
-        med, best = statistics.median(walls), min(walls)
-        r = results[0]
-        wall = f"{med:.3f} ({best:.3f})"
-        factor = f"{r.simulated_s / med:.1f} ({r.simulated_s / best:.1f})"
-        print(
-            f"{r.label:<52} {r.simulated_s:6.1f} {wall:>14} {factor:>13} "
-            f"{r.packets_out:8d} {r.packets_in:7d} {r.height_m:5.2f}m"
-        )
+        results: dict[str, list[Result]] = {kernel: [] for kernel in KERNELS}
+        for _ in range(args.runs):  # the kernels alternate, so load changes hit both alike
+            for kernel, runs in results.items():
+                runs.append(run(args.seconds, scenario, default_streams, kernel))
+        for runs in results.values():
+            walls = [r.wall_s for r in runs]
+            med, best = statistics.median(walls), min(walls)
+            r = runs[0]
+            wall = f"{med:.3f} ({best:.3f})"
+            factor = f"{r.simulated_s / med:.1f} ({r.simulated_s / best:.1f})"
+            print(
+                f"{r.label:<46} {r.simulated_s:6.1f} {wall:>14} {factor:>13} "
+                f"{r.packets_out:8d} {r.packets_in:7d} {r.height_m:5.2f}m"
+            )
+        flown = {(r.packets_out, r.packets_in, r.height_m) for rs in results.values() for r in rs}
+        if len(flown) != 1:
+            print("  !! the kernels flew differently: they must agree bit for bit")
     print("target: >= 100x real time (60 s simulated in <= 0.6 s) on one core")
     if args.profile:
         _profile(args.seconds, args.scenario)

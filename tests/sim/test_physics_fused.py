@@ -1,7 +1,9 @@
 """The plant's fused stepper is the module pipeline, bit for bit.
 
 ``Plant._run`` inlines the rate loop, allocator, motor lag, rotor forces and rigid
-body into one loop for speed (issue 3's benchmark). Here a reference stepper composes
+body into one loop for speed (issue 3's benchmark), in ``mavdq.sim.physics.kernel``;
+both the installed kernel (compiled by mypyc where the build could) and its source run
+interpreted are checked. Here a reference stepper composes
 the modules themselves (``RateController.update``, ``Allocator.allocate``,
 ``MotorLag.step``, ``RotorForces.wrench``, ``step_body``, ``Disturbances.step``) in the
 order the Plant docstring gives, on a second plant with the same seed, and every state
@@ -18,7 +20,7 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from mavdq.sim.physics import G, MockConfig, Plant
+from mavdq.sim.physics import G, MockConfig, Plant, kernel_select
 from mavdq.sim.physics.allocation import Allocator
 from mavdq.sim.physics.attitude_control import (
     AttitudeController,
@@ -106,8 +108,16 @@ def _command(plant: Plant, mode: str, i: int) -> None:
             plant.set_armed(True)
 
 
-def _pair(cfg: MockConfig, mode: str) -> tuple[Plant, Plant]:
-    plants = (Plant(cfg, seed=5), Plant(cfg, seed=5))
+# The kernel as installed (mypyc-compiled where the build could compile it) and its
+# source run interpreted: both must be the module pipeline, bit for bit.
+KERNELS = {
+    "installed": kernel_select.KERNEL.run_steps,
+    "source": kernel_select.load_source().run_steps,
+}
+
+
+def _pair(cfg: MockConfig, mode: str, kernel: str = "installed") -> tuple[Plant, Plant]:
+    plants = (Plant(cfg, seed=5, kernel=KERNELS[kernel]), Plant(cfg, seed=5))
     for p in plants:
         if mode == "ground":
             p.set_armed(True)
@@ -118,12 +128,13 @@ def _pair(cfg: MockConfig, mode: str) -> tuple[Plant, Plant]:
     return plants
 
 
+@pytest.mark.parametrize("kernel", list(KERNELS))
 @pytest.mark.parametrize("mode", ["rate", "attitude", "torque", "saturating", "ground", "boost"])
 @pytest.mark.parametrize("scenario", ["calm", "turbulence", "gust", "motor_loss", "cg_offset"])
 def test_fused_stepper_equals_the_module_pipeline(
-    mock_config: Callable[[str], MockConfig], scenario: str, mode: str
+    mock_config: Callable[[str], MockConfig], scenario: str, mode: str, kernel: str
 ) -> None:
-    fused, reference = _pair(mock_config(scenario), mode)
+    fused, reference = _pair(mock_config(scenario), mode, kernel)
     command = "rate" if mode == "boost" else mode
     steps = [1, 4, 5, 2, 3, 7]  # uneven batches: the rate loop's phase moves across calls
     for i in range(160):
@@ -138,9 +149,10 @@ def test_fused_stepper_equals_the_module_pipeline(
     assert fused.t > 1.0
 
 
-def test_the_comparison_can_fail(mock_config: Callable[[str], MockConfig]) -> None:
+@pytest.mark.parametrize("kernel", list(KERNELS))
+def test_the_comparison_can_fail(mock_config: Callable[[str], MockConfig], kernel: str) -> None:
     """One rounding's difference (a gain off by one ulp) is caught by the comparison."""
-    fused, reference = _pair(mock_config("calm"), "rate")
+    fused, reference = _pair(mock_config("calm"), "rate", kernel)
     kp = reference._rate_ctrl._p
     reference._rate_ctrl._p = (math.nextafter(kp[0], 1.0), kp[1], kp[2])
     for i in range(50):
