@@ -10,14 +10,18 @@ compile on purpose.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import sys
+from pathlib import Path
 from typing import Any
 
 from setuptools import setup
 from setuptools.command.build_ext import build_ext
 
 KERNEL = "src/mavdq/sim/physics/kernel.py"
+KERNEL_MODULE = "mavdq.sim.physics.kernel"
+BUILT_FROM = "kernel.sha256"  # beside the compiled module: the source it was built from
 # No fused multiply-add: the compiled kernel must round exactly as Python does
 # (GCC contracts a*b + c by default on aarch64).
 STRICT_FLOATS = ["-ffp-contract=off"]
@@ -41,6 +45,15 @@ class OptionalBuildExt(build_ext):
             super().build_extension(ext)
         except Exception as exc:
             _warn(exc)
+            return
+        if ext.name == KERNEL_MODULE:
+            # mavdq.sim.physics.kernel_select runs the compiled module only while the
+            # source beside it is still the one it was compiled from.
+            digest = hashlib.sha256(Path(KERNEL).read_bytes()).hexdigest() + "\n"
+            Path(self.get_ext_fullpath(ext.name)).with_name(BUILT_FROM).write_text(digest)
+            if self.inplace or getattr(self, "editable_mode", False):
+                # an editable install copies the module into the source tree: so too this
+                Path(KERNEL).with_name(BUILT_FROM).write_text(digest)
 
 
 def _ext_modules() -> list[Any]:

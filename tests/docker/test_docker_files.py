@@ -166,8 +166,8 @@ def test_image_runs_as_a_non_root_user() -> None:
     assert any(re.match(rf"RUN useradd .*\b{users[-1]}$", line) for line in lines)
     # The image copies the sources it installs, and the configs and missions it flies.
     copied = " ".join(line for line in lines if line.startswith("COPY "))
-    for path in ("pyproject.toml", "src", "configs", "missions"):
+    for path in ("pyproject.toml", "setup.py", "src", "configs", "missions"):
         assert path in copied and (REPO / path).exists()
     ignore = (DOCKER / "Dockerfile.dockerignore").read_text().split()
-    for path in ("src/", "configs/", "missions/", "pyproject.toml", "README.md"):
+    for path in ("src/", "configs/", "missions/", "pyproject.toml", "setup.py", "README.md"):
         assert f"!{path}" in ignore

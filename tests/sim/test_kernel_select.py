@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -12,28 +13,36 @@ from mavdq.sim.physics import MockConfig, Plant, kernel_select
 from mavdq.sim.physics.kernel_select import choose
 
 
-def _files(tmp_path: Path, built_age_s: float) -> tuple[Path, Path]:
+def _files(tmp_path: Path, record: str | None) -> tuple[Path, Path]:
+    """A source, a "compiled module" beside it, and its build record (None: no record)."""
     source = tmp_path / "kernel.py"
     built = tmp_path / "kernel.cpython-311-x86_64-linux-gnu.so"
     source.write_text("# source\n")
     built.write_bytes(b"\x7fELF")
-    now = source.stat().st_mtime
-    os.utime(built, (now - built_age_s, now - built_age_s))
+    if record is not None:
+        (tmp_path / "kernel.sha256").write_text(record + "\n")
     return built, source
 
 
-def test_a_compiled_kernel_built_after_its_source_runs(tmp_path: Path) -> None:
-    built, source = _files(tmp_path, built_age_s=-60.0)  # built a minute after the edit
+def _digest(text: str) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def test_a_compiled_kernel_built_from_its_source_runs(tmp_path: Path) -> None:
+    built, source = _files(tmp_path, record=_digest("# source\n"))
     assert choose(built, source, forced_interpreted=False) == "compiled"
 
 
-def test_a_compiled_kernel_older_than_its_source_is_not_run(tmp_path: Path) -> None:
-    built, source = _files(tmp_path, built_age_s=60.0)  # the source changed since the build
+def test_a_compiled_kernel_of_another_source_is_not_run(tmp_path: Path) -> None:
+    built, source = _files(tmp_path, record=_digest("# the source before an edit\n"))
+    assert choose(built, source, forced_interpreted=False) == "stale"
+    built, source = _files(tmp_path / "..", record=None)  # no record: nothing vouches for it
+    (tmp_path / ".." / "kernel.sha256").unlink(missing_ok=True)
     assert choose(built, source, forced_interpreted=False) == "stale"
 
 
 def test_the_environment_can_force_the_source(tmp_path: Path) -> None:
-    built, source = _files(tmp_path, built_age_s=-60.0)
+    built, source = _files(tmp_path, record=_digest("# source\n"))
     assert choose(built, source, forced_interpreted=True) == "forced"
     assert choose(source, source, forced_interpreted=False) == "interpreted"  # nothing built
 

@@ -8,12 +8,14 @@ The interpreted source runs instead of the compiled module when
 
 * ``MAVDQ_INTERPRETED_KERNEL`` is set (non-empty), for debugging and for the tests that
   compare the two, or
-* the compiled module is older than ``kernel.py`` (an editable install whose source
-  changed since it was built): a warning says so, and ``pip install -e .`` rebuilds it.
+* ``kernel.py`` is no longer the source the compiled module was built from (an editable
+  install whose source changed since; the build writes the source's SHA-256 beside the
+  module as ``kernel.sha256``): a warning says so, and ``pip install -e .`` rebuilds it.
 """
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import os
 import warnings
@@ -25,6 +27,7 @@ from typing import Any
 from mavdq.sim.physics import kernel as _installed
 
 SOURCE = Path(_installed.__file__).with_name("kernel.py")
+BUILT_FROM = "kernel.sha256"  # written by setup.py beside the compiled module
 ENV_INTERPRETED = "MAVDQ_INTERPRETED_KERNEL"
 
 
@@ -42,13 +45,18 @@ def choose(installed: Path, source: Path, forced_interpreted: bool) -> str:
     """``"compiled"``, ``"interpreted"``, ``"forced"`` or ``"stale"``: what should run.
 
     ``installed`` is the file the import system found for the kernel module; ``source``
-    the ``kernel.py`` beside it.
+    the ``kernel.py`` beside it. A compiled module without the record of its source
+    counts as stale: nothing says it is this source's.
     """
     if installed.suffix == ".py":
         return "interpreted"
     if forced_interpreted:
         return "forced"
-    if source.exists() and source.stat().st_mtime > installed.stat().st_mtime:
+    if not source.exists():
+        return "compiled"  # nothing to compare with, and nothing else to run
+    record = installed.with_name(BUILT_FROM)
+    digest = hashlib.sha256(source.read_bytes()).hexdigest()
+    if not record.exists() or record.read_text().strip() != digest:
         return "stale"
     return "compiled"
 
@@ -57,7 +65,7 @@ _KINDS = {
     "compiled": "compiled (mypyc)",
     "interpreted": "interpreted",
     "forced": f"interpreted ({ENV_INTERPRETED} is set)",
-    "stale": "interpreted (the compiled kernel is older than kernel.py)",
+    "stale": "interpreted (the compiled kernel was built from another kernel.py)",
 }
 
 
@@ -65,8 +73,8 @@ def _select() -> tuple[ModuleType, str]:
     choice = choose(Path(str(_installed.__file__)), SOURCE, bool(os.environ.get(ENV_INTERPRETED)))
     if choice == "stale":
         warnings.warn(
-            f"mavdq: the compiled physics kernel is older than {SOURCE}; running the source "
-            "interpreted (same results, slower). Reinstall (pip install -e .) to rebuild it.",
+            f"mavdq: the compiled physics kernel was not built from {SOURCE}; running the "
+            "source interpreted (same results, slower). Reinstall (pip install -e .) to rebuild.",
             RuntimeWarning,
             stacklevel=2,
         )
