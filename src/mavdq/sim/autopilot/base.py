@@ -298,6 +298,11 @@ class MockAutopilot:
     def _process_bytes(self, data: bytes) -> None:
         if self._down_until > self.plant.t:
             return  # rebooting: nothing is heard
+        codec = self.codec
+        target = codec.attitude_target(data)
+        if target is not None:  # the 100 Hz+ setpoint, unpacked without pymavlink
+            self._on_set_attitude_target(target)
+            return
         handlers = self._handlers
         for msg in self.codec.decode(data):
             handler = handlers.get(msg.get_msgId())  # BAD_DATA (id -1) has none: ignored
@@ -618,7 +623,7 @@ class MockAutopilot:
     # --- periodic work --------------------------------------------------------
 
     def _control_tick(self, dt: float) -> None:
-        now = self.now
+        now = self.plant.t
         if now >= self._reboot_at:
             self.reboot()
         if self._down_until > -math.inf:

@@ -295,12 +295,20 @@ class AutopilotCodec:
     def decode(self, data: bytes) -> list[Any]:
         """Every complete message in ``data``; a partial frame waits for the next call."""
         if not self.signed:
-            if len(data) > 12 and data[0] == _MAGIC_V2:
-                fast = self._fast_attitude_target(data)
-                if fast is not None:
-                    return [fast]
+            fast = self.attitude_target(data)
+            if fast is not None:
+                return [fast]
             return self.mav.parse_buffer(data) or []
         return self._count_rejections(self.mav.parse_buffer(data) or [])
+
+    def attitude_target(self, data: bytes) -> FastAttitudeTarget | None:
+        """``data`` as one whole, unsigned, CRC-valid SET_ATTITUDE_TARGET, else None.
+
+        None means "not that": ``decode`` then parses it as anything else.
+        """
+        if self.signed or len(data) <= 12 or data[0] != _MAGIC_V2:
+            return None
+        return self._fast_attitude_target(data)
 
     def _fast_attitude_target(self, data: bytes) -> FastAttitudeTarget | None:
         """A whole, unsigned, CRC-valid SET_ATTITUDE_TARGET frame, else None."""

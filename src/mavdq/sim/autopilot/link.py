@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from pymavlink.dialects.v20 import all as mavlink
@@ -19,6 +19,9 @@ GAPPED_STREAMS = frozenset(
 )
 
 
+_UNIFORM_BLOCK = 256  # uniforms drawn per numpy call (one call costs about as much as 200)
+
+
 @dataclass(slots=True)
 class LinkImpairment:
     """Telemetry latency and gaps from the scenario (S1's ``telemetry`` section)."""
@@ -28,13 +31,24 @@ class LinkImpairment:
     gap_max_s: float = 0.0
     rng: Any = None  # numpy Generator: the plant's telemetry_rng (seeded with the plant)
     gap_until: float = -math.inf
+    # uniforms drawn ahead, consumed in order: the same sequence as one ``random()`` each
+    _uniforms: list[float] = field(default_factory=list)
+    _next: int = 0
+
+    def _uniform(self) -> float:
+        if self._next >= len(self._uniforms):
+            self._uniforms = self.rng.random(_UNIFORM_BLOCK).tolist()
+            self._next = 0
+        u = self._uniforms[self._next]
+        self._next += 1
+        return u
 
     def update(self, t: float, dt: float, flying: bool) -> None:
         if not flying or self.gap_probability <= 0.0 or self.gap_max_s <= 0.0 or t < self.gap_until:
             return
-        if self.rng.random() < self.gap_probability * dt:
+        if self._uniform() < self.gap_probability * dt:
             # (0, gap_max_s]: uniform on [0, 1) mirrored
-            self.gap_until = t + self.gap_max_s * (1.0 - self.rng.random())
+            self.gap_until = t + self.gap_max_s * (1.0 - self._uniform())
 
     def silenced(self, t: float) -> bool:
         return t < self.gap_until

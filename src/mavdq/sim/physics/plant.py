@@ -163,8 +163,9 @@ class Plant:
     def set_rate_setpoint(self, rates_frd: Vec3, thrust: float) -> None:
         """Body rates (rad/s, FRD) and normalised collective thrust (clamped to 0..1)."""
         p, q, r = rates_frd
-        _finite("rates", (p, q, r, thrust))
-        self._enqueue(self._sp_delay, _RATE, (p, q, r, _clamp01(thrust)))
+        if not math.isfinite(p + q + r + thrust):  # _finite's test, inlined: 100 Hz+
+            _finite("rates", (p, q, r, thrust))
+        self._queue.append((self.t + self._sp_delay, _RATE, (p, q, r, _clamp01(thrust))))
 
     def set_attitude_setpoint(
         self, quaternion: Quat, thrust: float, body_rates_ff: Vec3 = (0.0, 0.0, 0.0)
