@@ -11,10 +11,11 @@ theirs (tests/sim/test_physics_fused.py steps both and compares).
 
 This module is plain, fully typed Python that imports nothing but ``math``, so mypyc
 can compile it to C when the package is installed (setup.py); the floats then live in
-C doubles and a step costs a few dozen nanoseconds instead of microseconds. Compiled
-or interpreted, it does the same IEEE operations in the same order
-(tests/sim/test_kernel.py compares the two bit for bit); :mod:`.kernel_select`
-picks which one runs.
+C doubles, and a long run of steps costs ~0.12 µs a step instead of ~3.6 µs (a call
+of a few steps, as the lockstep mock makes, is dominated by reading and writing the
+plant's attributes). Compiled or interpreted, it does the same IEEE operations in the
+same order (tests/sim/test_physics_fused.py checks both against the stage modules,
+bit for bit); :mod:`.kernel_select` picks which one runs.
 """
 
 from __future__ import annotations
