@@ -161,3 +161,20 @@ def test_signing_uses_pymavlink_and_rejects_unsigned_input() -> None:
     assert [m.get_type() for m in codec.decode(unsigned)] != ["SET_ATTITUDE_TARGET"]
     with pytest.raises(ValueError, match="32 bytes"):
         AutopilotCodec(signing=SigningSetup(b"short"))
+
+
+def test_a_stream_split_off_frame_boundaries_decodes_and_keeps_no_parsed_bytes() -> None:
+    """TCP and serial reads rarely end on a frame: every message still comes out once,
+    and the parser holds only the unparsed tail (pymavlink alone would keep it all)."""
+    client = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    frames = [
+        bytes(client.command_long_encode(1, 1, 511, 0, 30, 10000, 0, 0, 0, 0, i).pack(client))
+        for i in range(400)
+    ]
+    stream = b"".join(frames)
+    codec = AutopilotCodec()
+    decoded = []
+    for start in range(0, len(stream), 37):  # 37-byte reads: never on a 41-byte boundary
+        decoded += codec.decode(stream[start : start + 37])
+        assert len(codec.mav.buf) < 300, len(codec.mav.buf)
+    assert [m.param7 for m in decoded] == [float(i) for i in range(400)]

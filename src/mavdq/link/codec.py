@@ -74,12 +74,18 @@ class MavlinkCodec:
 
     def decode(self, data: bytes) -> list[mavlink.MAVLink_message]:
         """Every complete packet in ``data`` (partial ones wait for the next call)."""
-        mav = self.mav
-        messages = mav.parse_buffer(data) or []
-        if mav.buf_index:
-            # pymavlink frees what it parsed only when a read ends on a packet boundary;
-            # a serial or TCP stream whose reads never do would keep every byte it ever
-            # received (issue 5, found by tests/safety/test_fuzz_link.py). Keep the tail.
-            del mav.buf[: mav.buf_index]
-            mav.buf_index = 0
-        return messages
+        return parse_stream(self.mav, data)
+
+
+def parse_stream(mav: mavlink.MAVLink, data: bytes) -> list[mavlink.MAVLink_message]:
+    """``mav.parse_buffer(data)`` for a stream, without keeping what it has parsed.
+
+    pymavlink frees what it parsed only when a read ends on a packet boundary; a serial
+    or TCP stream whose reads never do would keep every byte it ever received (issue 5,
+    found by tests/safety/test_fuzz_link.py). Only the unparsed tail is kept.
+    """
+    messages = mav.parse_buffer(data) or []
+    if mav.buf_index:
+        del mav.buf[: mav.buf_index]
+        mav.buf_index = 0
+    return messages

@@ -24,6 +24,8 @@ from typing import Any, NamedTuple
 
 from pymavlink.dialects.v20 import all as mavlink
 
+from mavdq.link.codec import parse_stream
+
 AUTOPILOT_SYSTEM_ID = 1
 SIGNING_EPOCH_S = 1420070400.0  # 2015-01-01 00:00 UTC (mavlink.io/en/guide/message_signing.html)
 AUTOPILOT_COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1
@@ -298,8 +300,8 @@ class AutopilotCodec:
             fast = self.attitude_target(data)
             if fast is not None:
                 return [fast]
-            return self.mav.parse_buffer(data) or []
-        return self._count_rejections(self.mav.parse_buffer(data) or [])
+            return parse_stream(self.mav, data)
+        return self._count_rejections(parse_stream(self.mav, data))
 
     def attitude_target(self, data: bytes) -> FastAttitudeTarget | None:
         """``data`` as one whole, unsigned, CRC-valid SET_ATTITUDE_TARGET, else None.
