@@ -85,4 +85,6 @@ link:
   params: {timeout_s: 1.0, retries: 3}
   # COM_OF_LOSS_T accepted range: PX4 default 1.0 s (commander_params.c)
   px4: {offboard_loss_timeout_min_s: 0.2, offboard_loss_timeout_max_s: 2.0}
-  ardupilot: {guided_mode: GUIDED}
+  # GUID_TIMEOUT accepted range: ArduPilot default 3 s (ArduCopter/Parameters.cpp), too
+  # long to keep flying the last body rates: set to 1 s by --set-params
+  ardupilot: {guided_mode: GUIDED, guided_timeout_min_s: 0.2, guided_timeout_max_s: 1.0}

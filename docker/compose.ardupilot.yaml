@@ -16,7 +16,7 @@ services:
     image: ubcuas/uasitl:${ARDUPILOT_IMAGE_TAG:-copter-4.5.1}
     working_dir: /sitl
     # The image's sim_vehicle.py call, plus mavdq's parameters (docker/ardupilot/mavdq.parm:
-    # GUID_OPTIONS=8) and SERIAL1 sent to QGroundControl on the host's UDP 14550 (the
+    # GUID_OPTIONS=8, GUID_TIMEOUT=1) and SERIAL1 sent to QGroundControl on the host's UDP 14550 (the
     # gateway of the network below; SITL's udpclient takes an IP address).
     # SERIAL0 is TCP 5760, where mavdq connects; SITL waits for that connection to start.
     # sim_vehicle.py runs the SITL binary in the background and logs it to

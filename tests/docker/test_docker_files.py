@@ -18,6 +18,7 @@ import pytest
 import yaml
 
 from mavdq.link.connection import TcpSpec, UdpSpec, parse_connection
+from mavdq.link.settings import load_link_settings
 from mavdq.sim.transport import DEFAULT_URLS
 
 REPO = Path(__file__).resolve().parents[2]
@@ -127,6 +128,8 @@ def test_ardupilot_ports_and_guid_options() -> None:
         if fields:
             values[fields[0]] = float(fields[1])
     assert int(values["GUID_OPTIONS"]) & 8  # thrust is thrust
+    bounds = load_link_settings(REPO / "configs/x650.yaml").ardupilot
+    assert bounds.guided_timeout_min_s <= values["GUID_TIMEOUT"] <= bounds.guided_timeout_max_s
 
 
 def _readme_install_command() -> list[str]:

@@ -19,3 +19,5 @@ link:
     offboard_loss_timeout_max_s: 5.0
   ardupilot:
     guided_mode: GUIDED
+    guided_timeout_min_s: 0.2
+    guided_timeout_max_s: 1.0

@@ -92,8 +92,11 @@ async def test_streams_params_offboard_arm_land(
     assert attitude.get_srcSystem() == target.system
 
     problems = await profile.check_params(mock_link)
-    if profile.name == "ardupilot":  # the mock ships ArduPilot's default GUID_OPTIONS = 0
-        assert [p.name for p in problems] == ["GUID_OPTIONS"]
+    if profile.name == "ardupilot":  # the mock ships ArduPilot's defaults: 0 and 3 s
+        assert [(p.name, p.actual, p.fix_value) for p in problems] == [
+            ("GUID_OPTIONS", 0, 8),
+            ("GUID_TIMEOUT", 3.0, settings.ardupilot.guided_timeout_max_s),
+        ]
         await profile.fix_params(mock_link, problems)
         problems = await profile.check_params(mock_link)
     assert problems == []

@@ -268,6 +268,7 @@ async def test_ardupilot_needs_thrust_as_thrust(
     ardupilot: Linked, settings: LinkSettings, value: int, fix: int | None
 ) -> None:
     ardupilot.peer.set_param("GUID_OPTIONS", value, mavlink.MAV_PARAM_TYPE_INT32)
+    ardupilot.peer.set_param("GUID_TIMEOUT", 1.0, mavlink.MAV_PARAM_TYPE_REAL32)
     profile = ArduPilotProfile(settings)
     problems = await profile.check_params(ardupilot.endpoint)
     if fix is None:
@@ -276,9 +277,29 @@ async def test_ardupilot_needs_thrust_as_thrust(
     (problem,) = problems
     assert problem.fix_value == fix
     assert (
-        f"set GUID_OPTIONS={fix} (bit 3, 'SetAttitudeTarget interprets Thrust As Thrust') "
-        "or pass --set-params"
+        f"set GUID_OPTIONS={fix} (bit 3, 'SetAttitudeTarget interprets Thrust As "
+        "Thrust') or pass --set-params"
     ) in problem.message
     await profile.fix_params(ardupilot.endpoint, problems)
     assert ardupilot.peer.param_value("GUID_OPTIONS") == fix
+    assert await profile.check_params(ardupilot.endpoint) == []
+
+
+@pytest.mark.parametrize(("timeout", "fix"), [(3.0, 1.0), (0.05, 0.2), (0.5, None), (1.0, None)])
+async def test_ardupilot_guided_timeout_within_bounds(
+    ardupilot: Linked, settings: LinkSettings, timeout: float, fix: float | None
+) -> None:
+    """GUID_TIMEOUT is how long GUIDED flies the last body rates after setpoints stop."""
+    ardupilot.peer.set_param("GUID_OPTIONS", 8, mavlink.MAV_PARAM_TYPE_INT32)
+    ardupilot.peer.set_param("GUID_TIMEOUT", timeout, mavlink.MAV_PARAM_TYPE_REAL32)
+    profile = ArduPilotProfile(settings)
+    problems = await profile.check_params(ardupilot.endpoint)
+    if fix is None:
+        assert problems == []
+        return
+    (problem,) = problems
+    assert (problem.name, problem.fix_value) == ("GUID_TIMEOUT", fix)
+    assert f"set GUID_TIMEOUT={fix:g} or pass --set-params" in problem.message
+    await profile.fix_params(ardupilot.endpoint, problems)
+    assert ardupilot.peer.param_value("GUID_TIMEOUT") == pytest.approx(fix)
     assert await profile.check_params(ardupilot.endpoint) == []

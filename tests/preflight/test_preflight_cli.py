@@ -32,6 +32,7 @@ PX4_CHECKS = [
 ARDUPILOT_CHECKS = [
     "autopilot",
     "param GUID_OPTIONS",
+    "param GUID_TIMEOUT",
     "estimator",
     "pre-arm checks",
     "ATTITUDE rate",
@@ -93,39 +94,45 @@ def test_px4_parameters_mavdq_needs_are_no_go_with_their_fix(sim: Callable[..., 
     assert failed == ["param COM_OF_LOSS_T", "param COM_RCL_EXCEPT"]
 
 
-def _set_guid_options(url: str, value: int) -> None:
-    """Set GUID_OPTIONS through pymavlink (a GCS of its own), confirmed by PARAM_VALUE."""
+def _set_params(url: str, values: dict[str, float]) -> None:
+    """Set ArduPilot parameters through pymavlink (a GCS of its own), each confirmed."""
+    types = {"GUID_OPTIONS": mavutil.mavlink.MAV_PARAM_TYPE_INT32}
     conn = mavutil.mavlink_connection(url, source_system=250)
     try:
         assert conn.wait_heartbeat(timeout=5) is not None
-        for _ in range(5):
-            conn.mav.param_set_send(
-                conn.target_system,
-                conn.target_component,
-                b"GUID_OPTIONS",
-                float(value),
-                mavutil.mavlink.MAV_PARAM_TYPE_INT32,
-            )
-            echo = conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=1)
-            if echo is not None and echo.param_id == "GUID_OPTIONS" and echo.param_value == value:
-                return
-        raise AssertionError("GUID_OPTIONS was not confirmed")
+        for name, value in values.items():
+            for _ in range(5):
+                conn.mav.param_set_send(
+                    conn.target_system,
+                    conn.target_component,
+                    name.encode(),
+                    float(value),
+                    types.get(name, mavutil.mavlink.MAV_PARAM_TYPE_REAL32),
+                )
+                echo = conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=1)
+                if echo is not None and echo.param_id == name and echo.param_value == value:
+                    break
+            else:
+                raise AssertionError(f"{name} was not confirmed")
     finally:
         conn.close()
         time.sleep(0.2)  # the mock serves one TCP client at a time
 
 
-def test_ardupilot_guid_options_no_go_until_set(sim: Callable[..., Sim]) -> None:
+def test_ardupilot_guided_params_no_go_until_set(sim: Callable[..., Sim]) -> None:
     s = sim("ardupilot")
-    shipped = s.autopilot_config["ardupilot"]["params"]["GUID_OPTIONS"]["value"]
-    if shipped & 8:  # the mock ships it right: make it wrong first
-        _set_guid_options(s.url, 0)
+    shipped = s.autopilot_config["ardupilot"]["params"]
+    # ArduPilot's defaults, as the mock ships them: thrust as climb rate, 3 s timeout
+    assert (shipped["GUID_OPTIONS"]["value"], shipped["GUID_TIMEOUT"]["value"]) == (0, 3.0)
     table = run_preflight("--connect", s.url, *MEASURE)
     assert table.returncode == 1, table.stdout + table.stderr
-    assert "NO-GO: 1 of 6 checks fail (param GUID_OPTIONS)" in table.stdout
+    assert "NO-GO: 2 of 7 checks fail (param GUID_OPTIONS, param GUID_TIMEOUT)" in table.stdout, (
+        table.stdout
+    )
     assert "param set GUID_OPTIONS 8" in table.stdout
-    # The fix as printed makes it a go.
-    _set_guid_options(s.url, 8)
+    assert "param set GUID_TIMEOUT 1" in table.stdout
+    # The fixes as printed make it a go.
+    _set_params(s.url, {"GUID_OPTIONS": 8, "GUID_TIMEOUT": 1.0})
     proc = run_preflight("--connect", s.url, "--json", *MEASURE)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     report = _json(proc)
@@ -133,6 +140,7 @@ def test_ardupilot_guid_options_no_go_until_set(sim: Callable[..., Sim]) -> None
     assert [c["name"] for c in report["checks"]] == ARDUPILOT_CHECKS
     checks = _by_name(report)
     assert checks["param GUID_OPTIONS"]["values"]["value"] == 8
+    assert checks["param GUID_TIMEOUT"]["values"]["value"] == 1.0
     assert checks["autopilot"]["values"]["firmware"] == _version(s, "ardupilot")
 
 
@@ -159,7 +167,7 @@ def test_rates_the_autopilot_cannot_give_are_a_no_go(
 
 
 def test_serial_link_too_slow_for_the_loop(sim: Callable[..., Sim]) -> None:
-    s = sim("ardupilot", mock_config(ardupilot={"GUID_OPTIONS": 8}))
+    s = sim("ardupilot", mock_config(ardupilot={"GUID_OPTIONS": 8, "GUID_TIMEOUT": 1.0}))
     bridge = PtyTcpBridge(int(s.url.rsplit(":", 1)[1]))
     try:
         proc = run_preflight("--connect", bridge.path, "--baud", "57600", "--json", *MEASURE)

@@ -330,8 +330,8 @@ def test_resume_refuses_when_someone_else_changed_the_mode(tmp_path: Path) -> No
 
 
 def test_resume_on_ardupilot_after_guid_timeout(tmp_path: Path) -> None:
-    """ArduPilot flies on the last setpoint for GUID_TIMEOUT (3 s), then levels and holds
-    altitude in GUIDED: the mock sinks some 0.5 m meanwhile, so this flight hovers at 2 m."""
+    """ArduPilot flies on the last setpoint for GUID_TIMEOUT (1 s once mavdq has set it),
+    then levels and holds altitude in GUIDED: the link returns to a hovering vehicle."""
     report, _, _ = _fly_lockstep(
         tmp_path, [(4.0, _cut(5.0))], resume=True, autopilot="ardupilot", height_m=2.0
     )
@@ -339,11 +339,24 @@ def test_resume_on_ardupilot_after_guid_timeout(tmp_path: Path) -> None:
     assert "mission not completed" not in report["criteria_missed"]
 
 
-def test_no_resume_once_the_vehicle_came_down(tmp_path: Path) -> None:
-    """At 0.6 m the same outage puts the ArduPilot mock on the ground: nothing to resume."""
-    report, _, _ = _fly_lockstep(tmp_path, [(4.0, _cut(5.0))], resume=True, autopilot="ardupilot")
-    assert _has(report, "not resuming: the vehicle is not airborne"), report["failsafes"]
-    assert report["link_watch"]["resumes"] == 0
+def test_a_bounded_guided_timeout_keeps_a_low_hover_in_the_air(tmp_path: Path) -> None:
+    """At 0.6 m, ArduPilot's default GUID_TIMEOUT (3 s of the last body rates) let the mock
+    come down during this outage; with mavdq's bound (1 s, set by --set-params) GUIDED
+    levels and holds altitude in time, and the flight resumes. (Each reason not to
+    resume, "not airborne" among them, is tested in test_resume_refusal.py.)"""
+    report, _, messages = _fly_lockstep(
+        tmp_path, [(4.0, _cut(5.0))], resume=True, autopilot="ardupilot"
+    )
+
+    def guid_timeout(kind: str) -> list[float]:
+        of_kind = (m for m in messages if m.get_type() == kind)
+        return [m.param_value for m in of_kind if m.param_id == "GUID_TIMEOUT"]
+
+    assert guid_timeout("PARAM_SET") == [1.0]  # --set-params asked for the bound...
+    assert guid_timeout("PARAM_VALUE")[-1] == 1.0  # ...and the autopilot confirmed it
+    assert _has(report, "re-entered ardupilot offboard"), report["failsafes"]
+    assert not _has(report, "not resuming")
+    assert report["link_watch"]["resumes"] == 1
 
 
 def test_telemetry_loss_with_a_live_link_still_lands(tmp_path: Path) -> None:

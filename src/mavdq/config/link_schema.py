@@ -48,6 +48,13 @@ class ArduPilotSettings(_Strict):
     guided_mode: Literal["GUIDED", "GUIDED_NOGPS"] = Field(
         description="Copter mode that takes SET_ATTITUDE_TARGET"
     )
+    guided_timeout_min_s: PositiveFloat = Field(
+        description="GUID_TIMEOUT below this is refused (a late setpoint would level the vehicle)"
+    )
+    guided_timeout_max_s: PositiveFloat = Field(
+        description="GUID_TIMEOUT above this is refused (the last body rates would fly on "
+        "that long after mavdq stopped)"
+    )
 
 
 class LinkSettings(_Strict):

@@ -7,7 +7,7 @@ from mavdq.link.profiles import AutopilotProfile
 from mavdq.preflight.results import CheckResult
 
 # Parameters each profile's check_params reads, shown with their values when all is well.
-_CHECKED_PARAMS = {"px4": ("COM_OF_LOSS_T",), "ardupilot": ("GUID_OPTIONS",)}
+_CHECKED_PARAMS = {"px4": ("COM_OF_LOSS_T",), "ardupilot": ("GUID_OPTIONS", "GUID_TIMEOUT")}
 
 
 async def check_params(endpoint: MavlinkEndpoint, profile: AutopilotProfile) -> list[CheckResult]:
@@ -23,10 +23,11 @@ async def check_params(endpoint: MavlinkEndpoint, profile: AutopilotProfile) -> 
         )
         for p in problems
     ]
-    if rows:
-        return rows
+    failed = {row.name for row in rows}
     client = profile.params(endpoint)
     for param in _CHECKED_PARAMS.get(profile.name, ()):
+        if f"param {param}" in failed:
+            continue
         value = (await client.get(param)).value
         detail = f"{param} = {value:g}"
         if param == "GUID_OPTIONS":
@@ -34,6 +35,10 @@ async def check_params(endpoint: MavlinkEndpoint, profile: AutopilotProfile) -> 
         elif param == "COM_OF_LOSS_T":
             low = profile.settings.px4.offboard_loss_timeout_min_s
             high = profile.settings.px4.offboard_loss_timeout_max_s
+            detail += f" s, within {low:g}..{high:g} s"
+        elif param == "GUID_TIMEOUT":
+            low = profile.settings.ardupilot.guided_timeout_min_s
+            high = profile.settings.ardupilot.guided_timeout_max_s
             detail += f" s, within {low:g}..{high:g} s"
         rows.append(CheckResult(f"param {param}", True, detail, values={"value": value}))
     return rows

@@ -99,18 +99,38 @@ class ArduPilotProfile(AutopilotProfile):
         )
 
     async def check_params(self, endpoint: MavlinkEndpoint) -> list[ParamProblem]:
-        """GUID_OPTIONS must have bit 3 so thrust means thrust, not a climb rate."""
-        value = int((await self.params(endpoint).get("GUID_OPTIONS")).value)
-        if value & GUID_OPTIONS_THRUST_AS_THRUST:
-            return []
-        fix = value | GUID_OPTIONS_THRUST_AS_THRUST
-        return [
-            ParamProblem(
-                "GUID_OPTIONS",
-                value,
-                fix,
-                f"GUID_OPTIONS is {value}, so ArduPilot reads thrust as a climb rate: set "
-                f"GUID_OPTIONS={fix} (bit 3, 'SetAttitudeTarget interprets Thrust As Thrust') "
-                "or pass --set-params",
+        """GUID_OPTIONS bit 3 (thrust means thrust) and GUID_TIMEOUT within bounds."""
+        problems = []
+        client = self.params(endpoint)
+        value = int((await client.get("GUID_OPTIONS")).value)
+        if not value & GUID_OPTIONS_THRUST_AS_THRUST:
+            fix = value | GUID_OPTIONS_THRUST_AS_THRUST
+            problems.append(
+                ParamProblem(
+                    "GUID_OPTIONS",
+                    value,
+                    fix,
+                    f"GUID_OPTIONS is {value}, so ArduPilot reads thrust as a climb rate: set "
+                    f"GUID_OPTIONS={fix} (bit 3, 'SetAttitudeTarget interprets Thrust As "
+                    "Thrust') or pass --set-params",
+                )
             )
-        ]
+        # ArduCopter/Parameters.cpp GUID_TIMEOUT (s, 0.1..5, default 3): in angle and
+        # rate control, ModeGuided::angle_control_run keeps the last target that long
+        # without a new one, then levels and holds altitude.
+        low = self.settings.ardupilot.guided_timeout_min_s
+        high = self.settings.ardupilot.guided_timeout_max_s
+        timeout = (await client.get("GUID_TIMEOUT")).value
+        if not low <= timeout <= high:
+            fix_s = low if timeout < low else high
+            problems.append(
+                ParamProblem(
+                    "GUID_TIMEOUT",
+                    timeout,
+                    fix_s,
+                    f"GUID_TIMEOUT is {timeout:g} s, expected {low:g}..{high:g} s (ArduPilot "
+                    "keeps flying the last body rates that long after setpoints stop): set "
+                    f"GUID_TIMEOUT={fix_s:g} or pass --set-params",
+                )
+            )
+        return problems
