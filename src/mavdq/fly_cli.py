@@ -24,6 +24,7 @@ from mavdq.control.registry import CONTROLLERS
 from mavdq.errors import UserError
 from mavdq.link.codec import SigningKey
 from mavdq.link.connection import ConnectionSpec, SerialSpec, parse_connection
+from mavdq.link.signing import SIGNING_KEY_HELP
 from mavdq.mission import load_mission
 from mavdq.mission.loader import mission_config_path
 from mavdq.service.flight import FlightOutcome, FlightPlan
@@ -103,14 +104,7 @@ def register(subparsers: Any) -> None:
         help="after a link loss, re-enter offboard when the link returns, if the vehicle is "
         "still armed, airborne and in the mode the loss left it in (default: end the flight)",
     )
-    parser.add_argument(
-        "--signing-key",
-        type=Path,
-        metavar="FILE",
-        help="MAVLink 2 signing: sign what mavdq sends, reject unsigned or wrongly signed "
-        "messages; FILE holds 32 raw bytes, 64 hex digits or a passphrase (hashed with "
-        "SHA-256 as MAVProxy's 'signing setup' does)",
-    )
+    parser.add_argument("--signing-key", type=Path, metavar="FILE", help=SIGNING_KEY_HELP)
     parser.set_defaults(handler=run)
 
 

@@ -10,13 +10,16 @@ import asyncio
 import json
 import math
 from datetime import datetime
+from pathlib import Path
 from typing import Any
 
 from mavdq.config import ControllerConfig, load_controller_config
 from mavdq.errors import UserError
 from mavdq.link import connect, parse_connection, profile_for
+from mavdq.link.codec import MavlinkCodec, SigningKey
 from mavdq.link.connection import ConnectionSpec
 from mavdq.link.profiles import PROFILES
+from mavdq.link.signing import SIGNING_KEY_HELP, load_secret
 from mavdq.preflight import CheckResult, PreflightSettings, all_go, run_checks
 from mavdq.preflight.settings import (
     DEFAULT_SETTINGS_PATH,
@@ -75,6 +78,7 @@ def register(subparsers: Any) -> None:
         metavar="S",
         help="measure telemetry rates over S seconds (default: measure_s of the preflight config)",
     )
+    parser.add_argument("--signing-key", type=Path, metavar="FILE", help=SIGNING_KEY_HELP)
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
     parser.set_defaults(handler=run)
 
@@ -95,7 +99,8 @@ def run(args: argparse.Namespace) -> int:
     config = load_controller_config(resolve_path(args.config))
     settings = load_preflight_settings(args.preflight_config)
     spec = parse_connection(args.connect, args.baud)
-    results, summary = asyncio.run(_check(args, config, settings, spec))
+    signing = SigningKey(load_secret(args.signing_key)) if args.signing_key is not None else None
+    results, summary = asyncio.run(_check(args, config, settings, spec, signing))
     if args.json:
         print(
             json.dumps({**summary, "go": all_go(results), "checks": [r.to_json() for r in results]})
@@ -110,12 +115,19 @@ async def _check(
     config: ControllerConfig,
     settings: PreflightSettings,
     spec: ConnectionSpec,
+    signing: SigningKey | None,
 ) -> tuple[list[CheckResult], dict[str, Any]]:
     status = _Status(quiet=args.json)
     status(f"connecting to {args.connect}")
-    endpoint = await connect(args.connect, config.link, baud=args.baud, sysid=args.sysid)
+    endpoint = await connect(
+        args.connect,
+        config.link,
+        baud=args.baud,
+        sysid=args.sysid,
+        codec=MavlinkCodec(signing=signing),
+    )
     try:
-        target = await endpoint.wait_target()
+        target = await endpoint.wait_target()  # (its error names a signing mismatch)
         profile = profile_for(target.autopilot, config.link, args.autopilot)
         status(f"system {target.system}: {profile.name} profile")
         results = await run_checks(
@@ -127,6 +139,7 @@ async def _check(
             link=spec,
             estimator_wait_s=args.wait,
             progress=status,
+            signing=signing is not None,
         )
     finally:
         await endpoint.close()
@@ -135,6 +148,7 @@ async def _check(
         "system": target.system,
         "profile": profile.name,
         "loop_rate_hz": config.loop_rate_hz,
+        "signed": signing is not None,
     }
     return results, summary
 

@@ -14,11 +14,12 @@ SimFactory = Callable[..., Sim]
 
 @pytest.fixture
 def sim(tmp_path: Path) -> Iterator[SimFactory]:
-    """``sim(flavour, config=None)`` starts a mock; all are stopped after the test."""
+    """``sim(flavour, config=None, *sim_args)`` starts a mock; all are stopped after the test."""
     started: list[Sim] = []
 
-    def make(flavour: str, config: dict[str, Any] | None = None) -> Sim:
-        s = start_sim(flavour, config if config is not None else mock_config(), tmp_path)
+    def make(flavour: str, config: dict[str, Any] | None = None, *sim_args: str) -> Sim:
+        config = config if config is not None else mock_config()
+        s = start_sim(flavour, config, tmp_path, sim_args)
         started.append(s)
         return s
 

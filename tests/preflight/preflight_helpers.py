@@ -76,7 +76,9 @@ def stop_sim(proc: subprocess.Popen[str]) -> None:
             proc.communicate(timeout=10)
 
 
-def start_sim(flavour: str, config: dict[str, Any], directory: Path) -> Sim:
+def start_sim(
+    flavour: str, config: dict[str, Any], directory: Path, extra: tuple[str, ...] = ()
+) -> Sim:
     path = directory / f"mock-autopilot-{flavour}-{time.monotonic_ns()}.yaml"
     path.write_text(yaml.safe_dump(config))
     if flavour == "px4":
@@ -96,6 +98,7 @@ def start_sim(flavour: str, config: dict[str, Any], directory: Path) -> Sim:
             listen,
             "--autopilot-config",
             str(path),
+            *extra,
         ],
         cwd=REPO,
         stdout=subprocess.PIPE,

@@ -88,9 +88,9 @@ def budget_kwargs(config: ControllerConfig, settings: PreflightSettings) -> dict
 
 
 def check_link_budget(
-    spec: SerialSpec, config: ControllerConfig, settings: PreflightSettings
+    spec: SerialSpec, config: ControllerConfig, settings: PreflightSettings, signing: bool = False
 ) -> CheckResult:
-    kwargs = budget_kwargs(config, settings)
+    kwargs = {**budget_kwargs(config, settings), "signing": signing}
     rate = config.loop_rate_hz
     budget = link_budget(spec.baud, rate, **kwargs)
     share = budget.bytes_per_s_needed / (spec.baud / UART_BITS_PER_BYTE)

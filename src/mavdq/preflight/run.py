@@ -17,6 +17,7 @@ from mavdq.preflight.rates import check_rates
 from mavdq.preflight.readiness import Progress, check_readiness
 from mavdq.preflight.results import CheckResult
 from mavdq.preflight.settings import PreflightSettings, load_preflight_settings
+from mavdq.preflight.signing import check_signing
 
 _LINK_FIX = (
     "check the link works both ways: mavdq hears the HEARTBEAT, but does the autopilot get "
@@ -45,12 +46,14 @@ async def run_checks(
     link: ConnectionSpec | None = None,
     estimator_wait_s: float | None = None,
     progress: Progress | None = None,
+    signing: bool = False,
 ) -> list[CheckResult]:
     """Every check, in the order a pilot reads them; the endpoint must have its target.
 
     ``settings`` default: configs/preflight.yaml. ``link`` (the parsed ``--connect``)
     adds the serial link budget for a serial device. ``estimator_wait_s`` overrides
     the settings' wait (``fly`` passes 0 once it has waited for the estimate itself).
+    ``signing``: the link is signed (13 more bytes per frame in the serial budget).
     """
     settings = settings if settings is not None else load_preflight_settings()
     wait_s = settings.estimator_wait_s if estimator_wait_s is None else estimator_wait_s
@@ -71,7 +74,7 @@ async def run_checks(
             "param COM_RCL_EXCEPT", check_px4_rc_loss_exception(endpoint, profile)
         )
     if isinstance(link, SerialSpec):
-        results.append(check_link_budget(link, config, settings))
+        results.append(check_link_budget(link, config, settings, signing=signing))
     say("waiting for the estimator and pre-arm checks")
     results += await _guarded(
         "estimator", check_readiness(endpoint, profile, settings, wait_s, progress)
@@ -80,4 +83,9 @@ async def run_checks(
     results += await _guarded(
         "telemetry rates", check_rates(endpoint, profile, config, settings, measure_s, link)
     )
+    signed = check_signing(endpoint, signing)
+    if signed is not None and signed.ok:
+        results.append(signed)
+    elif signed is not None:  # a signing mismatch explains the other no-gos: it goes first
+        results.insert(0, signed)
     return results

@@ -147,6 +147,7 @@ class Flight(MissionFlight):
             link=self.plan.connection,
             estimator_wait_s=0.0,
             progress=self.ui.status,
+            signing=self.endpoint.codec.signing,
         )
         if not all_go(results):
             raise UserError(
