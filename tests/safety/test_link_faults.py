@@ -22,6 +22,7 @@ import pytest
 from link_harness import (
     GCS2,
     PX4_HOLD,
+    PX4_OFFBOARD,
     REPO,
     WATCHDOG_RESET,
     ScriptedLink,
@@ -359,6 +360,34 @@ def test_a_bounded_guided_timeout_keeps_a_low_hover_in_the_air(tmp_path: Path) -
     assert report["link_watch"]["resumes"] == 1
 
 
+def test_a_takeover_stops_the_setpoints_at_once_not_at_the_next_heartbeat(
+    tmp_path: Path,
+) -> None:
+    """PX4 sends CURRENT_MODE on every mode change: mavdq stops within a tick of it."""
+
+    def gcs_holds(link: ScriptedLink, now: float) -> None:
+        link.inject(
+            command_long(
+                mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 3
+            )
+        )
+
+    report, _, messages = _fly_lockstep(tmp_path, [(4.5, gcs_holds)])
+    assert _has(report, "pilot takeover: autopilot switched to AUTO.LOITER")
+    autopilot = [m for m in messages if m.get_srcSystem() == 1]
+    modes = [m for m in autopilot if m.get_type() == "CURRENT_MODE"]
+    offboard = next(i for i, m in enumerate(modes) if m.custom_mode == PX4_OFFBOARD)
+    switch = next(m._timestamp for m in modes[offboard:] if m.custom_mode == PX4_HOLD)
+    beats = [m._timestamp for m in autopilot if m.get_type() == "HEARTBEAT"]
+    next_beat = max(t for t in beats if t <= switch) + 1.0  # HEARTBEAT is 1 Hz
+    setpoints = [
+        m._timestamp for m in messages if m.get_type() == "SET_ATTITUDE_TARGET" and from_mavdq(m)
+    ]
+    assert next_beat - switch > 0.2  # HEARTBEAT alone would show the switch this much later
+    # flying up to the switch, and not one setpoint more than ~2 ticks after CURRENT_MODE
+    assert -0.025 <= setpoints[-1] - switch <= 0.025
+
+
 def test_telemetry_loss_with_a_live_link_still_lands(tmp_path: Path) -> None:
     """The link-loss rule must not swallow the stale-telemetry landing: with HEARTBEATs
     still arriving, stale telemetry for 1 s lands the vehicle."""
@@ -550,9 +579,16 @@ def test_a_mode_switched_away_is_a_takeover_over_the_relay(tmp_path: Path) -> No
         (i, m) for i, m in enumerate(messages) if m.get_type() == "HEARTBEAT" and not from_mavdq(m)
     ]
     flying = next(i for i, m in beats if m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-    hold = next(i for i, m in beats if i > flying and m.custom_mode == PX4_HOLD)
+    modes = (  # PX4 reports the switch in CURRENT_MODE at once, and in the next HEARTBEAT
+        i
+        for i, m in enumerate(messages)
+        if m.get_type() in ("HEARTBEAT", "CURRENT_MODE") and m.get_srcSystem() == 1
+    )
+    hold = next(i for i in modes if i > flying and messages[i].custom_mode == PX4_HOLD)
     after = messages[hold:]
     assert not any(m.get_type() == "SET_ATTITUDE_TARGET" and from_mavdq(m) for m in after)
     assert not any(m.get_type() == "COMMAND_LONG" and from_mavdq(m) for m in after)
-    assert relay.monitor.custom_mode == PX4_HOLD and relay.monitor.armed  # never switched back
+    later = [m for m in after if m.get_type() in ("HEARTBEAT", "CURRENT_MODE")]
+    assert all(m.custom_mode == PX4_HOLD for m in later if m.get_srcSystem() == 1)  # stays
+    assert relay.monitor.armed  # in the autopilot's hands, still flying
     assert any(m.get_type() == "COMMAND_ACK" and m.target_system == GCS2 for m in messages)

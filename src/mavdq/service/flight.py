@@ -96,6 +96,9 @@ class Flight(MissionFlight):
             endpoint.subscribe("ATTITUDE", loop.on_attitude),
             endpoint.subscribe("LOCAL_POSITION_NED", loop.on_local_position),
             endpoint.subscribe("HEARTBEAT", self._watch_mode),
+            # PX4 sends CURRENT_MODE on every change: a takeover seen at once, not at the
+            # next 1 Hz HEARTBEAT
+            endpoint.subscribe("CURRENT_MODE", self._watch_current_mode),
         ]
         flown = False
         try:
@@ -260,6 +263,20 @@ class Flight(MissionFlight):
             return
         if not self.profile.is_offboard_mode(msg):
             self._taken_over(self.profile.decode_mode(msg))
+
+    def _watch_current_mode(self, msg, t: float) -> None:
+        """CURRENT_MODE (development.xml) carries HEARTBEAT's custom_mode word."""
+        self._watch_mode(_ModeOf(msg), t)
+
+
+class _ModeOf:
+    """A CURRENT_MODE read as the mode fields of a HEARTBEAT (custom mode by definition)."""
+
+    base_mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+
+    def __init__(self, msg) -> None:
+        self.custom_mode: int = msg.custom_mode
+        self.get_srcSystem = msg.get_srcSystem
 
 
 def _link_stats(endpoint: MavlinkEndpoint) -> dict[str, int]:
