@@ -48,7 +48,6 @@ from mavdq.sim.physics.rotations import Quat, Vec3, quat_to_euler
 from mavdq.sim.physics.sensors import Kinematics, SensorModel
 from mavdq.sim.physics.state import PlantState
 
-_RATE, _ATTITUDE, _TORQUE = RATE_MODE, ATTITUDE_MODE, TORQUE_MODE
 _ZERO4: Motors4 = (0.0, 0.0, 0.0, 0.0)
 _STEP_EPS = 1e-6  # physics steps: float slack when a caller computes t = t0 + n·dt
 
@@ -58,9 +57,6 @@ def _finite(name: str, values: tuple[float, ...]) -> None:
         return
     if not all(math.isfinite(v) for v in values):  # (or the finite terms overflowed)
         raise ValueError(f"{name}: expected finite numbers, got {values!r}")
-
-
-_clamp01 = clamp01
 
 
 class Plant:
@@ -165,7 +161,7 @@ class Plant:
         p, q, r = rates_frd
         if not math.isfinite(p + q + r + thrust):  # _finite's test, inlined: 100 Hz+
             _finite("rates", (p, q, r, thrust))
-        self._queue.append((self.t + self._sp_delay, _RATE, (p, q, r, _clamp01(thrust))))
+        self._queue.append((self.t + self._sp_delay, RATE_MODE, (p, q, r, clamp01(thrust))))
 
     def set_attitude_setpoint(
         self, quaternion: Quat, thrust: float, body_rates_ff: Vec3 = (0.0, 0.0, 0.0)
@@ -178,7 +174,7 @@ class Plant:
             raise ValueError("attitude: zero quaternion")
         q_sp = (w / norm, x / norm, y / norm, z / norm)
         ff = (body_rates_ff[0], body_rates_ff[1], body_rates_ff[2])
-        self._enqueue(self._sp_delay, _ATTITUDE, (q_sp, _clamp01(thrust), ff))
+        self._enqueue(self._sp_delay, ATTITUDE_MODE, (q_sp, clamp01(thrust), ff))
 
     def set_torque_input(self, torque_frd_nm: Vec3, thrust_n: float) -> None:
         """Body torque (N·m, FRD) and total thrust (N): mixing, saturation and motor lag only."""
@@ -186,7 +182,7 @@ class Plant:
         w = self._wrench_to_controls
         v = (*torque_frd_nm, thrust_n)
         controls = tuple(sum(row[j] * v[j] for j in range(4)) for row in w)
-        self._enqueue(self._torque_delay, _TORQUE, controls)
+        self._enqueue(self._torque_delay, TORQUE_MODE, controls)
 
     def _enqueue(self, delay: float, mode: int, payload: tuple) -> None:  # type: ignore[type-arg]
         self._queue.append((self.t + delay, mode, payload))
@@ -215,7 +211,7 @@ class Plant:
         self._queue: deque[tuple[float, int, tuple]] = deque()  # type: ignore[type-arg]
         self._rate_ctrl.reset()
         hover = self.hover_thrust if thrust_for_hover else 0.0
-        self._mode = _RATE
+        self._mode = RATE_MODE
         self._active: tuple = (0.0, 0.0, 0.0, hover)  # type: ignore[type-arg]
         if thrust_for_hover:
             self._armed = True
