@@ -32,19 +32,35 @@ def _warn(why: object) -> None:
 
 
 class OptionalBuildExt(build_ext):
-    """A failed compile leaves the kernel interpreted instead of failing the install."""
+    """A failed compile leaves the kernel interpreted instead of failing the install.
+
+    mypyc makes two extensions (the code, and the module that imports it): when one
+    fails, neither is kept, so a half-built kernel can never be imported.
+    """
 
     def run(self) -> None:
+        self._failed = False
         try:
             super().run()
         except Exception as exc:  # any compiler or toolchain failure
             _warn(exc)
+            self._failed = True
+        if self._failed:
+            for ext in self.extensions:
+                built = Path(self.get_ext_fullpath(ext.name))
+                in_source = Path(KERNEL).with_name(built.name)  # an editable install's copy
+                for path in (built, in_source, built.with_name(BUILT_FROM)):
+                    path.unlink(missing_ok=True)
+            Path(KERNEL).with_name(BUILT_FROM).unlink(missing_ok=True)
 
     def build_extension(self, ext: Any) -> None:
+        if getattr(self, "_failed", False):
+            return
         try:
             super().build_extension(ext)
         except Exception as exc:
             _warn(exc)
+            self._failed = True
             return
         if ext.name == KERNEL_MODULE:
             # mavdq.sim.physics.kernel_select runs the compiled module only while the

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import hashlib
 import os
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -81,3 +83,35 @@ def test_ints_where_floats_belong_step_as_python_would(
         p.step(0.5)
     assert plants[0].true_state() == plants[1].true_state()
     assert plants[0].true_state().position_ned[2] < -10.5  # full thrust: it climbed
+
+
+BROKEN_BUILD = """
+import sys
+import warnings
+from importlib.abc import MetaPathFinder
+
+
+class Broken(MetaPathFinder):  # a compiled kernel whose shared library does not load
+    def find_spec(self, name, path=None, target=None):
+        if name == "mavdq.sim.physics.kernel":
+            raise ImportError("kernel__mypyc: cannot open shared object file")
+        return None
+
+
+sys.meta_path.insert(0, Broken())
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    from mavdq.sim.physics import kernel_select
+    from mavdq.sim.physics.plant import Plant
+print(kernel_select.KERNEL_KIND)
+print(any("does not load" in str(w.message) for w in caught))
+"""
+
+
+def test_a_compiled_kernel_that_does_not_load_falls_back_to_the_source() -> None:
+    proc = subprocess.run(
+        [sys.executable, "-c", BROKEN_BUILD], capture_output=True, text=True, timeout=60
+    )
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.strip().splitlines()
+    assert lines == ["interpreted (the compiled kernel does not load)", "True"], proc.stdout

@@ -24,9 +24,15 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from mavdq.sim.physics import kernel as _installed
+try:
+    from mavdq.sim.physics import kernel as _installed
+except ImportError as exc:  # a compiled module that cannot load: the source still can
+    _installed = None
+    _IMPORT_ERROR: ImportError | None = exc
+else:
+    _IMPORT_ERROR = None
 
-SOURCE = Path(_installed.__file__).with_name("kernel.py")
+SOURCE = Path(__file__).with_name("kernel.py")
 BUILT_FROM = "kernel.sha256"  # written by setup.py beside the compiled module
 ENV_INTERPRETED = "MAVDQ_INTERPRETED_KERNEL"
 
@@ -70,6 +76,14 @@ _KINDS = {
 
 
 def _select() -> tuple[ModuleType, str]:
+    if _installed is None:
+        warnings.warn(
+            f"mavdq: the compiled physics kernel does not load ({_IMPORT_ERROR}); running "
+            "the source interpreted (same results, slower). Reinstall to rebuild it.",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+        return load_source(), "interpreted (the compiled kernel does not load)"
     choice = choose(Path(str(_installed.__file__)), SOURCE, bool(os.environ.get(ENV_INTERPRETED)))
     if choice == "stale":
         warnings.warn(
@@ -86,3 +100,8 @@ KERNEL, KERNEL_KIND = _select()
 """The kernel module in use, and how it runs (benchmarks print this)."""
 
 run_steps: Callable[..., Any] = KERNEL.run_steps
+RATE_MODE: int = KERNEL.RATE_MODE
+ATTITUDE_MODE: int = KERNEL.ATTITUDE_MODE
+TORQUE_MODE: int = KERNEL.TORQUE_MODE
+clamp01: Callable[[float], float] = KERNEL.clamp01
+"""The kernel's own names, from whichever kernel runs (the plant uses them too)."""

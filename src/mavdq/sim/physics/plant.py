@@ -38,8 +38,13 @@ from mavdq.sim.physics.allocation import (
 )
 from mavdq.sim.physics.attitude_control import AttitudeController
 from mavdq.sim.physics.disturbances import Disturbances
-from mavdq.sim.physics.kernel import ATTITUDE_MODE, RATE_MODE, TORQUE_MODE, clamp01
-from mavdq.sim.physics.kernel_select import run_steps
+from mavdq.sim.physics.kernel_select import (
+    ATTITUDE_MODE,
+    RATE_MODE,
+    TORQUE_MODE,
+    clamp01,
+    run_steps,
+)
 from mavdq.sim.physics.motors import MotorLag, RotorForces
 from mavdq.sim.physics.params import MockConfig
 from mavdq.sim.physics.rate_control import I_FACTOR_RATE, RateController
