@@ -447,12 +447,21 @@ def test_a_reboot_mid_flight_is_detected_before_the_loop_sees_its_samples(
 
 
 def _fly_with(
-    tmp_path: Path, fault, *, hover_s: float = 3.0, config: Path | None = None, extra=()
+    tmp_path: Path,
+    fault,
+    *,
+    hover_s: float = 3.0,
+    config: Path | None = None,
+    extra=(),
+    height_m: float = 0.6,
+    settle_s: float = 1.5,
 ) -> tuple[subprocess.CompletedProcess[str], dict, FaultRelay]:
-    """Fly a short hover through the relay; ``fault(relay)`` runs once it is airborne."""
+    """Fly a short hover through the relay; ``fault(relay)`` runs ``settle_s`` after arming
+    (1.5 s: up and climbing; the take-off takes 2 s)."""
     mission = write_hover(
         tmp_path,
         hover_s=hover_s,
+        height_m=height_m,
         config=config or write_config(tmp_path),
         bounds={"x": 0.3, "y": 0.3, "z": 0.15, "yaw_deg": 5.0},
     )
@@ -461,7 +470,7 @@ def _fly_with(
         proc = start_fly(tmp_path, mission, sim.url, *extra)
         try:
             wait_for(airborne(relay.relay.monitor, proc), 40.0, "the vehicle to be armed")
-            time.sleep(1.5)  # up and climbing
+            time.sleep(settle_s)
             relay.call(fault, relay.relay)
             out, err = proc.communicate(timeout=60)
         finally:
@@ -524,7 +533,10 @@ def test_a_5_s_cut_hands_the_vehicle_to_the_px4_fallback(tmp_path: Path) -> None
     def cut(relay: FaultRelay) -> None:
         relay.cut(5.0)
 
-    done, report, relay = _fly_with(tmp_path, cut, hover_s=8.0)
+    # At 1.5 m in hover, not mid-climb: PX4 keeps the last setpoint for COM_OF_LOSS_T
+    # before its Hold, and low in the climb (wall-clock timing under load) that second
+    # could set the vehicle down, to be disarmed on the ground.
+    done, report, relay = _fly_with(tmp_path, cut, hover_s=8.0, height_m=1.5, settle_s=3.0)
     assert done.returncode == 1, done.stderr + done.stdout
     assert _has(report, "link lost: no HEARTBEAT from the autopilot for 3 s")
     assert not _has(report, "landing failed")
