@@ -38,8 +38,9 @@ def test_a_compiled_kernel_built_from_its_source_runs(tmp_path: Path) -> None:
 def test_a_compiled_kernel_of_another_source_is_not_run(tmp_path: Path) -> None:
     built, source = _files(tmp_path, record=_digest("# the source before an edit\n"))
     assert choose(built, source, forced_interpreted=False) == "stale"
-    built, source = _files(tmp_path / "..", record=None)  # no record: nothing vouches for it
-    (tmp_path / ".." / "kernel.sha256").unlink(missing_ok=True)
+    bare = tmp_path / "no-record"
+    bare.mkdir()
+    built, source = _files(bare, record=None)  # no record: nothing vouches for it
     assert choose(built, source, forced_interpreted=False) == "stale"
 
 

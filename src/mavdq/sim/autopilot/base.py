@@ -304,7 +304,7 @@ class MockAutopilot:
             self._on_set_attitude_target(target)
             return
         handlers = self._handlers
-        for msg in codec.decode(data):
+        for msg in codec.parse(data):  # (decode's fast path has just said "not that")
             handler = handlers.get(msg.get_msgId())  # BAD_DATA (id -1) has none: ignored
             if handler is not None:
                 handler(msg)

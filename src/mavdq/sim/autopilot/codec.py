@@ -296,10 +296,12 @@ class AutopilotCodec:
 
     def decode(self, data: bytes) -> list[Any]:
         """Every complete message in ``data``; a partial frame waits for the next call."""
+        fast = self.attitude_target(data)
+        return [fast] if fast is not None else self.parse(data)
+
+    def parse(self, data: bytes) -> list[Any]:
+        """``decode`` without the SET_ATTITUDE_TARGET fast path (pymavlink's parser)."""
         if not self.signed:
-            fast = self.attitude_target(data)
-            if fast is not None:
-                return [fast]
             return parse_stream(self.mav, data)
         return self._count_rejections(parse_stream(self.mav, data))
 
