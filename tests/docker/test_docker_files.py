@@ -19,7 +19,7 @@ import yaml
 
 from mavdq.link.connection import TcpSpec, UdpSpec, parse_connection
 from mavdq.link.settings import load_link_settings
-from mavdq.sim.transport import DEFAULT_URLS
+from mavdq.sim.server import DEFAULT_URLS
 
 REPO = Path(__file__).resolve().parents[2]
 DOCKER = REPO / "docker"

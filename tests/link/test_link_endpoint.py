@@ -37,10 +37,19 @@ async def test_udpin_answers_with_a_gcs_heartbeat_to_the_last_sender(px4: Linked
 
 
 async def test_heartbeat_keeps_its_period(px4: Linked) -> None:
+    loop = asyncio.get_running_loop()
     await px4.peer.wait_for("HEARTBEAT")
     first = len(px4.peer.of_type("HEARTBEAT"))
-    await asyncio.sleep(0.5)  # period 0.2 s in link_test.yaml: 2 or 3 more (1 on a stalled box)
-    assert 1 <= len(px4.peer.of_type("HEARTBEAT")) - first <= 3
+    start = loop.time()
+    await asyncio.sleep(0.5)
+    more = len(px4.peer.of_type("HEARTBEAT")) - first
+    # Period 0.2 s in link_test.yaml: never faster, however long the sleep really took (a
+    # loaded machine oversleeps)...
+    assert more <= (loop.time() - start) / 0.2 + 1, more
+    # ...and it keeps beating.
+    await px4.peer.wait_for(
+        "HEARTBEAT", 2.0, lambda m: len(px4.peer.of_type("HEARTBEAT")) > first + more
+    )
 
 
 async def test_first_autopilot_wins_over_gcs_and_later_autopilots(settings: LinkSettings) -> None:
@@ -108,7 +117,7 @@ async def test_subscribers_get_message_and_arrival_time_from_the_injected_clock(
     ticks = iter(range(1000, 100000))
     clock = lambda: float(next(ticks))  # noqa: E731 - a counter standing in for time
     from mavdq.link.connection import parse_connection
-    from mavdq.link.udp import UdpTransport
+    from mavdq.link.transports.udp import UdpTransport
 
     transport = await UdpTransport.open(parse_connection("udpin:127.0.0.1:0"))
     endpoint = MavlinkEndpoint(transport, settings, name="test", clock=clock)

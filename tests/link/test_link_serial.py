@@ -13,7 +13,7 @@ from pymavlink.dialects.v20 import all as mavlink
 
 from mavdq.errors import UserError
 from mavdq.link import LinkSettings, MavlinkEndpoint, parse_connection
-from mavdq.link.serial import SerialTransport
+from mavdq.link.transports.serial import SerialTransport
 
 
 @pytest.fixture

@@ -12,6 +12,7 @@ import socket
 import time
 from typing import Any
 
+import pytest
 from mavsdk.asyncio import Autopilot, ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.offboard import AttitudeRate, OffboardAsync
@@ -19,7 +20,9 @@ from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState, TelemetryA
 
 from mavdq.sim.autopilot import create_autopilot, load_autopilot_config
 from mavdq.sim.physics import Plant, load_mock_config
-from mavdq.sim.transport import SimServer, parse_endpoint
+from mavdq.sim.server import SimServer, parse_listen_address
+
+pytestmark = pytest.mark.realtime  # MAVSDK against the mock served in real time
 
 READY_S = 0.5
 TEST_TIMEOUT_S = 40.0
@@ -46,16 +49,26 @@ async def _wait_health_all_ok(telemetry: TelemetryAsync) -> None:
             return
 
 
+async def _wait_landed_state(telemetry: TelemetryAsync, state: LandedState) -> None:
+    while (await telemetry.landed_state()) != state:
+        await asyncio.sleep(0.05)
+
+
 async def _roll_rate_response(
     telemetry: TelemetryAsync, offboard: OffboardAsync, roll_deg_s: float, seconds: float
 ) -> tuple[float, float, float]:
-    """Command a roll rate; return (roll before, roll after, last roll rate) in degrees."""
-    before = (await telemetry.attitude_euler()).roll_deg
+    """Command a roll rate for ``seconds`` of the autopilot's own clock (ATTITUDE's
+    time_boot_ms, which a loaded machine cannot stretch); return (roll before, roll
+    after, last roll rate) in degrees."""
+    start = await telemetry.attitude_euler()
     await offboard.set_attitude_rate(AttitudeRate(roll_deg_s, 0.0, 0.0, 0.62))
-    await asyncio.sleep(seconds)
-    after = (await telemetry.attitude_euler()).roll_deg
+    while True:
+        await asyncio.sleep(0.02)
+        now = await telemetry.attitude_euler()
+        if now.timestamp_us - start.timestamp_us >= seconds * 1e6:
+            break
     rate = (await telemetry.attitude_angular_velocity_body()).roll_rad_s
-    return before, after, rate * 57.29578
+    return start.roll_deg, now.roll_deg, rate * 57.29578
 
 
 async def _fly(port: int) -> None:
@@ -81,8 +94,8 @@ async def _fly(port: int) -> None:
         await offboard.set_attitude_rate(AttitudeRate(0.0, 0.0, 0.0, 0.7))
         await offboard.start()
         assert await offboard.is_active()
-        await asyncio.sleep(1.5)  # climb clear of the ground
-        assert (await telemetry.landed_state()) == LandedState.IN_AIR
+        await asyncio.sleep(1.5)  # climb clear of the ground (on a loaded machine: longer)
+        await asyncio.wait_for(_wait_landed_state(telemetry, LandedState.IN_AIR), 10.0)
 
         before, after, rate = await _roll_rate_response(telemetry, offboard, 25.0, 0.6)
         assert after - before > 8.0, (before, after)  # 25 deg/s for 0.6 s, behind the lag
@@ -96,7 +109,7 @@ async def _fly(port: int) -> None:
 
 async def test_mavsdk_connects_arms_and_flies_offboard_rates() -> None:
     port = free_udp_port()
-    server = SimServer(make_px4(), parse_endpoint(f"udpout:127.0.0.1:{port}"))
+    server = SimServer(make_px4(), parse_listen_address(f"udpout:127.0.0.1:{port}"))
     await server.start()
     started = time.monotonic()
     try:

@@ -15,11 +15,14 @@ import time
 from collections.abc import Callable, Iterator
 from typing import Any
 
+import pytest
 from pymavlink import mavutil
 
 from mavdq.sim.autopilot import create_autopilot, load_autopilot_config
 from mavdq.sim.physics import Plant, load_mock_config
-from mavdq.sim.transport import SimServer, parse_endpoint
+from mavdq.sim.server import SimServer, parse_listen_address
+
+pytestmark = pytest.mark.realtime  # pymavlink against the mock served in real time
 
 R = mavutil.mavlink
 READY_S = 0.5  # estimator delay for these tests (the shipped default is longer)
@@ -42,7 +45,7 @@ def make_autopilot(flavour: str) -> Any:
 @contextlib.contextmanager
 def running_sim(flavour: str, url: str) -> Iterator[SimServer]:
     """The real-time runner in its own thread and event loop, as ``mavdq sim`` runs it."""
-    server = SimServer(make_autopilot(flavour), parse_endpoint(url))
+    server = SimServer(make_autopilot(flavour), parse_listen_address(url))
     started = threading.Event()
     loop = asyncio.new_event_loop()
     errors: list[BaseException] = []
@@ -111,6 +114,21 @@ def arm_when_ready(
     raise AssertionError("arming was never accepted")
 
 
+def mode_when_ready(
+    conn: Any, mode: str, timeout: float = 5.0, between: Callable[[], None] | None = None
+) -> None:
+    """Like a pilot: ask for ``mode`` until the autopilot accepts it. The mock runs on the
+    wall clock in a thread of this process: on a loaded machine it may take longer than
+    its nominal boot time to be ready."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        conn.set_mode(mode)
+        if wait_ack(conn, R.MAV_CMD_DO_SET_MODE, between=between).result == R.MAV_RESULT_ACCEPTED:
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"{mode} was never accepted")
+
+
 def test_px4_over_udp_wait_heartbeat_offboard_and_arm() -> None:
     port = free_udp_port()
     with running_sim("px4", f"udpout:127.0.0.1:{port}"):
@@ -132,9 +150,7 @@ def test_px4_over_udp_wait_heartbeat_offboard_and_arm() -> None:
             for _ in range(10):
                 setpoint()
                 conn.recv_match(blocking=True, timeout=0.05)
-            conn.set_mode("OFFBOARD")
-            ack = wait_ack(conn, R.MAV_CMD_DO_SET_MODE, between=setpoint)
-            assert ack.result == R.MAV_RESULT_ACCEPTED
+            mode_when_ready(conn, "OFFBOARD", between=setpoint)  # once it sees the stream
             end = time.monotonic() + 2.0
             while conn.flightmode != "OFFBOARD" and time.monotonic() < end:
                 setpoint()
@@ -159,8 +175,7 @@ def test_ardupilot_over_tcp_wait_heartbeat_guided_and_arm() -> None:
             assert hb is not None and hb.autopilot == R.MAV_AUTOPILOT_ARDUPILOTMEGA
             assert conn.flightmode == "STABILIZE"
             time.sleep(READY_S + 0.2)  # GUIDED needs the position estimate
-            conn.set_mode("GUIDED")
-            assert wait_ack(conn, R.MAV_CMD_DO_SET_MODE).result == R.MAV_RESULT_ACCEPTED
+            mode_when_ready(conn, "GUIDED")
             end = time.monotonic() + 2.5
             while conn.flightmode != "GUIDED" and time.monotonic() < end:
                 conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.2)

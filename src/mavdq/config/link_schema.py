@@ -10,17 +10,14 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
-PositiveFloat = Annotated[float, Field(gt=0.0)]
+from mavdq.config.strict import PositiveFloat, StrictModel
+
 Retries = Annotated[int, Field(ge=0, le=20)]
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
-
-
-class CommandSettings(_Strict):
+class CommandSettings(StrictModel):
     timeout_s: PositiveFloat = Field(
         description="wait this long for a COMMAND_ACK before resending"
     )
@@ -30,12 +27,12 @@ class CommandSettings(_Strict):
     )
 
 
-class ParamSettings(_Strict):
+class ParamSettings(StrictModel):
     timeout_s: PositiveFloat = Field(description="wait this long for a PARAM_VALUE")
     retries: Retries = Field(description="re-requests after the first attempt")
 
 
-class Px4Settings(_Strict):
+class Px4Settings(StrictModel):
     offboard_loss_timeout_min_s: PositiveFloat = Field(
         description="COM_OF_LOSS_T below this is refused (a late setpoint would fail over)"
     )
@@ -44,7 +41,7 @@ class Px4Settings(_Strict):
     )
 
 
-class ArduPilotSettings(_Strict):
+class ArduPilotSettings(StrictModel):
     guided_mode: Literal["GUIDED", "GUIDED_NOGPS"] = Field(
         description="Copter mode that takes SET_ATTITUDE_TARGET"
     )
@@ -57,7 +54,7 @@ class ArduPilotSettings(_Strict):
     )
 
 
-class LinkSettings(_Strict):
+class LinkSettings(StrictModel):
     heartbeat_period_s: PositiveFloat = Field(description="GCS HEARTBEAT period (MAVLink: 1 Hz)")
     connect_timeout_s: PositiveFloat = Field(description="TCP connect timeout")
     target_timeout_s: PositiveFloat = Field(description="wait this long for an autopilot HEARTBEAT")

@@ -17,23 +17,15 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from mavdq.config.link_schema import LinkSettings
-
-PositiveFloat = Annotated[float, Field(gt=0.0)]
-NonNegativeFloat = Annotated[float, Field(ge=0.0)]
-
-
-class _Strict(BaseModel):
-    # NaN and inf are never a setting: a NaN gain or limit would pass every comparison.
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True, allow_inf_nan=False)
-
+from mavdq.config.strict import NonNegativeFloat, PositiveFloat, StrictModel
 
 # --- nominal models (Eqs. 1-2) -------------------------------------------------
 
 
-class AngleChannelRateModel(_Strict):
+class AngleChannelRateModel(StrictModel):
     """x/y at rate level: ``ξ'' = a0 ξ + a1 ξ' + b1 angle``, ``angle' ≈ rate_cmd`` lagged by tau."""
 
     a0: float
@@ -42,7 +34,7 @@ class AngleChannelRateModel(_Strict):
     tau: PositiveFloat
 
 
-class AngleChannelTorqueModel(_Strict):
+class AngleChannelTorqueModel(StrictModel):
     """x/y at torque level, Eq. 1: ``angle'' = a2 angle + a3 angle' + b2 u``."""
 
     a0: float
@@ -53,14 +45,14 @@ class AngleChannelTorqueModel(_Strict):
     b2: PositiveFloat
 
 
-class YawRateModel(_Strict):
+class YawRateModel(StrictModel):
     """Yaw at rate level: ``ψ'' = a0 ψ - ψ'/tau + ψ'_cmd/tau``."""
 
     a0: float
     tau: PositiveFloat
 
 
-class SecondOrderTorqueModel(_Strict):
+class SecondOrderTorqueModel(StrictModel):
     """Yaw or height at torque level, Eq. 2: ``y'' = a0 y + a1 y' + b u``."""
 
     a0: float
@@ -68,7 +60,7 @@ class SecondOrderTorqueModel(_Strict):
     b: PositiveFloat
 
 
-class HeightRateModel(_Strict):
+class HeightRateModel(StrictModel):
     """Height with normalised thrust: ``ξ_z'' = a0 ξ_z + a1 ξ_z' + (g/T_hover)(T - T_hover)``."""
 
     a0: float
@@ -85,7 +77,7 @@ def _gain_vector(value: list[float], length: int, symbols: str) -> list[float]:
     return value
 
 
-class _AngleChannel(_Strict):
+class _AngleChannel(StrictModel):
     K: list[float] = Field(description="K_i = [k1 k2 k3 k4] on e_i1..e_i4")
     f: PositiveFloat = Field(description="robust filter bandwidth f_i, rad/s (Eq. 8)")
 
@@ -95,7 +87,7 @@ class _AngleChannel(_Strict):
         return _gain_vector(value, 4, "k1 k2 k3 k4 for e_1..e_4")
 
 
-class _SecondOrderChannel(_Strict):
+class _SecondOrderChannel(StrictModel):
     K: list[float] = Field(description="K_j = [k1 k2] on e_j1, e_j2")
     f: PositiveFloat = Field(description="robust filter bandwidth f_j, rad/s (Eq. 8)")
 
@@ -125,14 +117,14 @@ class HeightChannelRate(_SecondOrderChannel):
     model: HeightRateModel
 
 
-class RateChannels(_Strict):
+class RateChannels(StrictModel):
     x: AngleChannelRate
     y: AngleChannelRate
     yaw: YawChannelRate
     z: HeightChannelRate
 
 
-class TorqueChannels(_Strict):
+class TorqueChannels(StrictModel):
     x: AngleChannelTorque
     y: AngleChannelTorque
     yaw: SecondOrderChannelTorque
@@ -142,7 +134,7 @@ class TorqueChannels(_Strict):
 # --- limits, output mapping, failsafes -------------------------------------------
 
 
-class _VerticalSpeedLimits(_Strict):
+class _VerticalSpeedLimits(StrictModel):
     """Climb and descent speed, enforced on the height channel's input (both levels)."""
 
     climb_speed_max_m_s: PositiveFloat = Field(description="fastest climb, m/s")
@@ -193,7 +185,7 @@ class TorqueLimits(_VerticalSpeedLimits):
         return self
 
 
-class TorqueOutput(_Strict):
+class TorqueOutput(StrictModel):
     """Nominal rigid body used to turn the paper's u_1..u_4 into torques and lift."""
 
     mass_kg: PositiveFloat
@@ -205,7 +197,7 @@ class TorqueOutput(_Strict):
         return _gain_vector(value, 3, "Ixx Iyy Izz")
 
 
-class Failsafe(_Strict):
+class Failsafe(StrictModel):
     telemetry_timeout_s: PositiveFloat = Field(
         description="older ATTITUDE/LOCAL_POSITION_NED is stale"
     )
@@ -217,7 +209,7 @@ class Failsafe(_Strict):
     )
 
 
-class SampleLimits(_Strict):
+class SampleLimits(StrictModel):
     """Telemetry beyond these is absurd: rejected, counted, never fed to the controller."""
 
     max_position_m: PositiveFloat = Field(description="|x|, |y|, |z| of LOCAL_POSITION_NED")
@@ -230,19 +222,27 @@ class SampleLimits(_Strict):
     )
 
 
-class CylinderFence(_Strict):
+# what both fence shapes take
+FenceMargin = Annotated[
+    NonNegativeFloat,
+    Field(
+        description="the reference is kept this far inside the fence, so tracking error "
+        "does not carry the vehicle out"
+    ),
+]
+FenceLandAfter = Annotated[
+    NonNegativeFloat, Field(description="the mission pushing out of the fence this long -> land")
+]
+
+
+class CylinderFence(StrictModel):
     """A vertical cylinder around the take-off point."""
 
     shape: Literal["cylinder"]
     radius_m: PositiveFloat = Field(description="horizontal distance from the take-off point")
     height_max_m: PositiveFloat = Field(description="ceiling above the take-off point")
-    margin_m: NonNegativeFloat = Field(
-        description="the reference is kept this far inside the fence, so tracking error "
-        "does not carry the vehicle out"
-    )
-    land_after_s: NonNegativeFloat = Field(
-        description="the mission pushing out of the fence this long -> land"
-    )
+    margin_m: FenceMargin
+    land_after_s: FenceLandAfter
 
     @model_validator(mode="after")
     def _room_inside(self) -> CylinderFence:
@@ -250,7 +250,7 @@ class CylinderFence(_Strict):
         return self
 
 
-class BoxFence(_Strict):
+class BoxFence(StrictModel):
     """A box in NED around the take-off point (which must lie inside it)."""
 
     shape: Literal["box"]
@@ -259,13 +259,8 @@ class BoxFence(_Strict):
     east_min_m: Annotated[float, Field(lt=0.0)] = Field(description="m from take-off, < 0")
     east_max_m: PositiveFloat = Field(description="m from take-off, > 0")
     height_max_m: PositiveFloat = Field(description="ceiling above the take-off point")
-    margin_m: NonNegativeFloat = Field(
-        description="the reference is kept this far inside the fence, so tracking error "
-        "does not carry the vehicle out"
-    )
-    land_after_s: NonNegativeFloat = Field(
-        description="the mission pushing out of the fence this long -> land"
-    )
+    margin_m: FenceMargin
+    land_after_s: FenceLandAfter
 
     @model_validator(mode="after")
     def _room_inside(self) -> BoxFence:
@@ -292,7 +287,7 @@ Geofence = Annotated[CylinderFence | BoxFence, Field(discriminator="shape")]
 """Where the vehicle may fly, relative to its take-off point (a mission may override it)."""
 
 
-class FlightSettings(_Strict):
+class FlightSettings(StrictModel):
     """How ``mavdq fly`` walks a flight through its stages."""
 
     estimate_timeout_s: PositiveFloat = Field(
@@ -309,7 +304,7 @@ class FlightSettings(_Strict):
     log_flush_period_s: PositiveFloat = Field(description="the flight CSV is written this often")
 
 
-class _ControllerConfigBase(_Strict):
+class _ControllerConfigBase(StrictModel):
     name: str
     description: str = ""
     loop_rate_hz: Annotated[float, Field(gt=0.0, le=2000.0)]

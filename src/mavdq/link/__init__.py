@@ -34,7 +34,8 @@ from mavdq.link.profiles import (
 from mavdq.link.settings import LinkSettings, load_link_settings, parse_link_settings
 from mavdq.link.streams import request_message_interval, request_streams
 from mavdq.link.tlog import TlogSink, TlogWriter
-from mavdq.link.transport import Transport, open_transport
+from mavdq.link.transport import Transport
+from mavdq.link.transports import open_transport
 
 __all__ = [
     "GCS_COMPONENT_ID",

@@ -81,8 +81,8 @@ def parse_stream(mav: mavlink.MAVLink, data: bytes) -> list[mavlink.MAVLink_mess
     """``mav.parse_buffer(data)`` for a stream, without keeping what it has parsed.
 
     pymavlink frees what it parsed only when a read ends on a packet boundary; a serial
-    or TCP stream whose reads never do would keep every byte it ever received (issue 5,
-    found by tests/safety/test_fuzz_link.py). Only the unparsed tail is kept.
+    or TCP stream whose reads never do would keep every byte it ever received (found by
+    tests/safety/test_fuzz_link.py). Only the unparsed tail is kept.
     """
     messages = mav.parse_buffer(data) or []
     if mav.buf_index:

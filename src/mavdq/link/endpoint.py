@@ -22,7 +22,8 @@ from mavdq.link.connection import parse_connection
 from mavdq.link.errors import LinkError
 from mavdq.link.settings import LinkSettings
 from mavdq.link.tlog import TlogSink
-from mavdq.link.transport import Transport, open_transport
+from mavdq.link.transport import Transport
+from mavdq.link.transports import open_transport
 
 log = logging.getLogger(__name__)
 
@@ -30,7 +31,7 @@ Message = mavlink.MAVLink_message
 MessageCallback = Callable[[Message, float], None]
 """``callback(message, arrival_time)``; arrival time from the endpoint's clock, seconds."""
 InboundFilter = Callable[[Message], bool]
-"""``True`` lets a message through to the subscribers (issue 5: foreign systems, replays)."""
+"""``True`` lets a message through to the subscribers (drops foreign systems, replays)."""
 
 ALL_MESSAGES = "*"
 SEQ_REORDER_WINDOW = 128
@@ -302,7 +303,7 @@ class MavlinkEndpoint:
                 self._call(callback, msg, t)
 
     def _count_bad(self, msg: Message) -> None:
-        """A signature rejection is not a parse error: count it apart (issue 5)."""
+        """A signature rejection is not a parse error: count it apart (``bad_signatures``)."""
         if getattr(msg, "reason", "") != "Invalid signature":
             self.stats.parse_errors += 1
         elif len(msg.data) > 2 and msg.data[2] & mavlink.MAVLINK_IFLAG_SIGNED:

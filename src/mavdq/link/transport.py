@@ -1,17 +1,16 @@
-"""What the endpoint needs from a byte pipe, and the opener for connection strings.
+"""What the endpoint needs from a byte pipe: the ``Transport`` protocol, nothing else.
 
 Any object with these three methods carries MAVLink for :class:`MavlinkEndpoint`:
-the sockets and serial ports here, or an in-process pipe to a lockstep mock. The
-receiver is called synchronously by whoever owns the bytes (the event loop for the
-real transports), once per datagram or read, never from another thread.
+the sockets and serial ports of :mod:`mavdq.link.transports`, or an in-process pipe to
+a lockstep mock. The receiver is called synchronously by whoever owns the bytes (the
+event loop for the real transports), once per datagram or read, never from another
+thread. This module imports no transport, so a transport may import it.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from typing import Protocol
-
-from mavdq.link.connection import ConnectionSpec, SerialSpec, TcpSpec, UdpSpec
 
 Receiver = Callable[[bytes], None]
 
@@ -25,21 +24,3 @@ class Transport(Protocol):
 
     def close(self) -> None:
         """Stop reading and release the socket or device; idempotent."""
-
-
-async def open_transport(spec: ConnectionSpec, connect_timeout_s: float) -> Transport:
-    """Open the transport a connection string names; failures are one-line ``UserError``s."""
-    # Imported here so that a serial-less platform can still use UDP and TCP.
-    if isinstance(spec, UdpSpec):
-        from mavdq.link.udp import UdpTransport
-
-        return await UdpTransport.open(spec)
-    if isinstance(spec, TcpSpec):
-        from mavdq.link.tcp import TcpTransport
-
-        return await TcpTransport.open(spec, connect_timeout_s)
-    if isinstance(spec, SerialSpec):
-        from mavdq.link.serial import SerialTransport
-
-        return SerialTransport.open(spec)
-    raise TypeError(f"not a connection spec: {spec!r}")

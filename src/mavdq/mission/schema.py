@@ -10,26 +10,19 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from mavdq.config.schema import Geofence
-
-PositiveFloat = Annotated[float, Field(gt=0.0)]
-NonNegativeFloat = Annotated[float, Field(ge=0.0)]
+from mavdq.config.strict import NonNegativeFloat, PositiveFloat, StrictModel
 
 
-class _Strict(BaseModel):
-    # NaN or inf in a mission would fly as NaN references: never a valid value.
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True, allow_inf_nan=False)
-
-
-class Point(_Strict):
+class Point(StrictModel):
     north: float
     east: float
     height: float
 
 
-class _Phase(_Strict):
+class _Phase(StrictModel):
     name: str | None = None
     settle_s: NonNegativeFloat = Field(
         description="time after the phase starts before its steady-state window opens"
@@ -93,27 +86,27 @@ Phase = Annotated[
 ]
 
 
-class Takeoff(_Strict):
+class Takeoff(StrictModel):
     height_m: PositiveFloat
     duration_s: PositiveFloat = Field(description="shaped climb time")
     settle_s: NonNegativeFloat = 2.0
 
 
-class AxisBounds(_Strict):
+class AxisBounds(StrictModel):
     x: PositiveFloat | None = None
     y: PositiveFloat | None = None
     z: PositiveFloat | None = None
     yaw_deg: PositiveFloat | None = None
 
 
-class Criteria(_Strict):
+class Criteria(StrictModel):
     """Pass criteria over every phase's steady window: m for x/y/z, degrees for yaw."""
 
     steady_max_abs: AxisBounds
     rms: AxisBounds = AxisBounds()
 
 
-class Mission(_Strict):
+class Mission(StrictModel):
     name: str
     description: str = ""
     config: str = Field(description="controller config, relative to the mission file")

@@ -1,5 +1,5 @@
 """A faulty link between mavdq and an autopilot: loss, duplication, reordering, freezes
-and cuts, seeded so a test run can be repeated (issue 5).
+and cuts, seeded so a test run can be repeated.
 
 Two carriers share one sans-IO fault model (:class:`FaultModel`):
 
@@ -8,7 +8,7 @@ Two carriers share one sans-IO fault model (:class:`FaultModel`):
       mavdq sim --listen udpout:127.0.0.1:A  ->  [A relay B]  <-  mavdq fly --connect udpout:...:B
 
   Each side's peer is whoever last sent to it, so both ends use ``udpout`` and the
-  relay learns them from their first datagram. ``python -m mavdq.sim.faults`` runs one.
+  relay learns them from their first datagram. ``mavdq relay`` runs one.
 * :class:`FaultyLink`, a :class:`~mavdq.link.transport.Transport` wrapper for the
   built-in mock's in-process link, where the same faults fall on the virtual clock.
 
@@ -21,7 +21,6 @@ streams interleave in time, the k-th HEARTBEAT of a run meets the same fate.
 
 from __future__ import annotations
 
-import argparse
 import asyncio
 import contextlib
 import random
@@ -371,49 +370,3 @@ class FaultyLink:
         loop = asyncio.get_running_loop()
         now = loop.time()
         _schedule(loop, self.model.route("down", data, now), now, self._receiver)
-
-
-# --- python -m mavdq.sim.faults --------------------------------------------------------
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m mavdq.sim.faults",
-        description="Loopback UDP relay with packet loss, duplication and reordering: point "
-        "the autopilot (mavdq sim --listen udpout:127.0.0.1:A) at --autopilot-port and "
-        "mavdq (--connect udpout:127.0.0.1:B) at --client-port.",
-    )
-    parser.add_argument("--autopilot-port", type=int, required=True)
-    parser.add_argument("--client-port", type=int, required=True)
-    parser.add_argument("--loss", type=float, default=0.0, help="probability, both ways")
-    parser.add_argument("--duplicate", type=float, default=0.0, help="probability, both ways")
-    parser.add_argument("--reorder", type=float, default=0.0, help="probability, both ways")
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args(argv)
-    profile = FaultProfile(loss=args.loss, duplicate=args.duplicate, reorder=args.reorder)
-
-    async def serve() -> None:
-        relay = await FaultRelay(
-            autopilot_port=args.autopilot_port,
-            client_port=args.client_port,
-            seed=args.seed,
-            monitor=False,
-        ).start()
-        relay.set_profile(profile)
-        print(
-            f"relay: autopilot side udp 127.0.0.1:{relay.autopilot_port}, client side udp "
-            f"127.0.0.1:{relay.client_port} ({profile})",
-            flush=True,
-        )
-        try:
-            await asyncio.Event().wait()
-        finally:
-            relay.close()
-
-    with contextlib.suppress(KeyboardInterrupt):
-        asyncio.run(serve())
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -20,11 +20,20 @@ import termios
 from collections.abc import Callable
 
 from mavdq.errors import UserError
-from mavdq.link.serial import baud_constant, raw_attributes
+from mavdq.link.transports.serial import (
+    READ_CHUNK,
+    PendingWriter,
+    baud_constant,
+    open_raw,
+    raw_attributes,
+)
 
 MAX_PENDING_BYTES = 65536
 """Writes that wait for the reader beyond this are dropped (a radio's buffer is smaller)."""
-_READ_CHUNK = 4096
+
+
+def _ignore_write_error(exc: OSError) -> None:
+    pass  # counted in dropped_bytes: a radio does not report what it lost
 
 
 class SerialLink:
@@ -35,13 +44,17 @@ class SerialLink:
     ) -> None:
         self.fd: int | None = fd
         self.name = name
-        self.dropped_bytes = 0
         self._on_bytes = on_bytes
         self._keep_open = keep_open  # the pty slave, held so the master never sees a hang-up
-        self._pending = bytearray()
         self._loop = asyncio.get_running_loop()
+        self._writer = PendingWriter(fd, self._loop, _ignore_write_error, MAX_PENDING_BYTES)
         os.set_blocking(fd, False)
         self._loop.add_reader(fd, self._readable)
+
+    @property
+    def dropped_bytes(self) -> int:
+        """Bytes lost to failed writes or to a full buffer."""
+        return self._writer.dropped_bytes
 
     @classmethod
     def open_pty(cls, on_bytes: Callable[[bytes], None]) -> SerialLink:
@@ -55,58 +68,23 @@ class SerialLink:
     def open_device(cls, device: str, baud: int, on_bytes: Callable[[bytes], None]) -> SerialLink:
         speed = baud_constant(baud)
         try:
-            fd = os.open(device, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+            fd = open_raw(device, speed)
         except OSError as exc:
             raise UserError(f"--listen serial:{device}: cannot open: {exc.strerror}") from None
-        try:
-            termios.tcsetattr(fd, termios.TCSANOW, raw_attributes(termios.tcgetattr(fd), speed))
         except termios.error as exc:
-            os.close(fd)
             raise UserError(
                 f"--listen serial:{device}: not a serial port ({exc.args[-1]})"
             ) from None
         return cls(fd, device, on_bytes, keep_open=None)
 
     def send(self, data: bytes) -> None:
-        if self.fd is None:
-            return
-        if self._pending:
-            self._queue(data)
-            return
-        try:
-            written = os.write(self.fd, data)
-        except BlockingIOError:
-            written = 0
-        except OSError:
-            self.dropped_bytes += len(data)
-            return
-        if written < len(data):
-            self._queue(data[written:])
-            self._loop.add_writer(self.fd, self._writable)
-
-    def _queue(self, data: bytes) -> None:
-        if len(self._pending) + len(data) > MAX_PENDING_BYTES:
-            self.dropped_bytes += len(data)
-        else:
-            self._pending += data
-
-    def _writable(self) -> None:
-        assert self.fd is not None
-        try:
-            written = os.write(self.fd, self._pending)
-        except BlockingIOError:
-            return
-        except OSError:
-            written = len(self._pending)
-            self.dropped_bytes += written
-        del self._pending[:written]
-        if not self._pending:
-            self._loop.remove_writer(self.fd)
+        if self.fd is not None:
+            self._writer.write(data)
 
     def _readable(self) -> None:
         assert self.fd is not None
         try:
-            data = os.read(self.fd, _READ_CHUNK)
+            data = os.read(self.fd, READ_CHUNK)
         except BlockingIOError:
             return
         except OSError as exc:
@@ -120,7 +98,7 @@ class SerialLink:
         if self.fd is None:
             return
         self._loop.remove_reader(self.fd)
-        self._loop.remove_writer(self.fd)
+        self._writer.stop()
         os.close(self.fd)
         self.fd = None
         if self._keep_open is not None:

@@ -1,10 +1,11 @@
-"""The mock autopilot's MAVLink face: PX4 or ArduPilot Copter around S1's plant.
+"""The mock autopilot's MAVLink face: PX4 or ArduPilot Copter around the physics plant
+(:mod:`mavdq.sim.physics`).
 
 Sans-IO: ``MockAutopilot.receive(data, now)`` takes client bytes at simulated time
 ``now``; ``MockAutopilot.advance(until, stop_on_output=False)`` runs physics, timers and
 streams and returns ``[(delivery_time, packet_bytes)]`` (telemetry latency applied).
 Drive it on a virtual clock with :class:`mavdq.sim.lockstep.LockstepMock`, or in real
-time on a socket with :class:`mavdq.sim.transport.SimServer` (``mavdq sim``)::
+time on a socket with :class:`mavdq.sim.server.SimServer` (``mavdq sim``)::
 
     mock = LockstepMock(build_autopilot("px4", scenario="default", seed=0))
     mock.send(packet)

@@ -32,22 +32,15 @@ import math
 from pymavlink.dialects.v20 import all as mavlink
 
 from mavdq.sim.autopilot.base import MockAutopilot
-from mavdq.sim.autopilot.commands import (
-    ACCEPTED,
-    DENIED,
-    FAILED,
-    UNSUPPORTED,
-    Command,
-)
+from mavdq.sim.autopilot.commands import ACCEPTED, DENIED, FAILED, UNSUPPORTED, Command
 from mavdq.sim.autopilot.controls import (
     AttitudeTarget,
     ClimbRate,
     DirectAttitude,
     DirectRates,
-    Hold,
     Idle,
 )
-from mavdq.sim.autopilot.guidance import HoldTarget, quat_from_yaw
+from mavdq.sim.autopilot.guidance import quat_from_yaw
 from mavdq.sim.autopilot.streams import data_stream_members
 
 # ArduCopter/mode.h
@@ -97,8 +90,6 @@ GUIDED_FLAG_MODES = frozenset(
 )
 GUIDED_OPTION_THRUST_AS_THRUST = 1 << 3  # ModeGuided::Option::SetAttitudeTarget_ThrustAsThrust
 UNIT_QUATERNION_TOLERANCE = 1e-3  # Quaternion::is_unit_length
-RTL_ARRIVAL_RADIUS_M = 0.5
-TAKEOFF_REACHED_M = 0.15
 
 
 class ArduPilotAutopilot(MockAutopilot):
@@ -121,15 +112,16 @@ class ArduPilotAutopilot(MockAutopilot):
     )
     arming_refused_result = FAILED
     disarm_refused_text = "Disarm: not landed"
+    unknown_arm_action_result = UNSUPPORTED
     reboot_refused_result = FAILED  # GCS_Common.cpp handle_preflight_reboot
     reboot_delay_s = 0.2  # ... sends the ack, then hal.scheduler->delay(200) before the reset
+    land_mode = LAND
+    rtl_mode = RTL
 
     def __init__(self, *args: object, **kwargs: object) -> None:
         super().__init__(*args, **kwargs)  # type: ignore[arg-type]
         self.mode = STABILIZE
         self.taking_off = False
-        self.takeoff_down = 0.0
-        self.rtl_descending = False
         self.guided_angle = False  # GUIDED in its angle sub-mode (SET_ATTITUDE_TARGET)
         self.angle_timed_out = False
         self._set_angle_boost(False)
@@ -137,8 +129,6 @@ class ArduPilotAutopilot(MockAutopilot):
     def on_reboot(self) -> None:
         self.mode = STABILIZE
         self.taking_off = False
-        self.takeoff_down = 0.0
-        self.rtl_descending = False
         self.guided_angle = False
         self.angle_timed_out = False
         self._set_angle_boost(False)
@@ -163,15 +153,9 @@ class ArduPilotAutopilot(MockAutopilot):
         state = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
         return base, self.mode, state
 
-    def landed_state(self) -> int:
-        """GCS_MAVLINK_Copter::landed_state."""
-        if self.landed():
-            return mavlink.MAV_LANDED_STATE_ON_GROUND
-        if self.mode == LAND or (self.mode == RTL and self.rtl_descending):
-            return mavlink.MAV_LANDED_STATE_LANDING
-        if self.taking_off:
-            return mavlink.MAV_LANDED_STATE_TAKEOFF
-        return mavlink.MAV_LANDED_STATE_IN_AIR
+    def in_takeoff(self) -> bool:
+        """GCS_MAVLINK_Copter::landed_state: TAKEOFF while a user take-off climbs."""
+        return self.taking_off
 
     def stream_allowed(self, msg_id: int) -> bool:
         """LOCAL_POSITION_NED and GLOBAL_POSITION_INT only with an EKF origin (DESIGN §7)."""
@@ -244,9 +228,7 @@ class ArduPilotAutopilot(MockAutopilot):
         elif mode == LAND:
             self.control = self.hold_here(climb_rate_down=self.land_speed())
         elif mode == RTL:
-            s = self.snapshot()
-            home = self.home_ned or (0.0, 0.0, 0.0)
-            self.control = Hold(HoldTarget(home[0], home[1], s.position_ned[2], s.euler[2]))
+            self.control = self.rtl_target()
 
     def _start_angle_control(self) -> None:
         """ModeGuided::angle_control_start: level, zero rates, hold altitude."""
@@ -266,35 +248,22 @@ class ArduPilotAutopilot(MockAutopilot):
             return DENIED
         return self.set_mode(cmd.i(2))
 
-    def handle_command(self, cmd: Command) -> int:
-        c = cmd.command
-        if c == mavlink.MAV_CMD_NAV_TAKEOFF:
-            return self._cmd_takeoff(cmd)
-        if c == mavlink.MAV_CMD_NAV_LAND:
-            return self.set_mode(LAND)
-        if c == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            return self.set_mode(RTL)
-        if c == mavlink.MAV_CMD_DO_FLIGHTTERMINATION:
-            if cmd.p(1) > 0.5:
-                self.disarm("termination")
-                return ACCEPTED
-            return FAILED
-        if c == mavlink.MAV_CMD_COMPONENT_ARM_DISARM and cmd.i(1) not in (0, 1):
-            return UNSUPPORTED
-        return super().handle_command(cmd)
+    def cmd_flight_termination(self, cmd: Command) -> int:
+        if cmd.p(1) > 0.5:
+            self.disarm("termination")
+            return ACCEPTED
+        return FAILED
 
-    def _cmd_takeoff(self, cmd: Command) -> int:
+    def cmd_takeoff(self, cmd: Command) -> int:
         """Mode::do_user_takeoff: param7 metres above home."""
         altitude = cmd.p(7)
         if not self.armed or not self.landed() or self.mode not in USER_TAKEOFF_MODES:
             return FAILED
         if not math.isfinite(altitude) or altitude <= 0.0:
             return FAILED
-        home_down = self.home_ned[2] if self.home_ned is not None else 0.0
-        self.takeoff_down = home_down - altitude
         self.taking_off = True
         self.guided_angle = False
-        self.control = self.hold_here(down=self.takeoff_down)
+        self.climb_to(altitude)
         return ACCEPTED
 
     # --- SET_ATTITUDE_TARGET ----------------------------------------------------
@@ -381,8 +350,8 @@ class ArduPilotAutopilot(MockAutopilot):
     def tick(self, dt: float, landed: bool) -> None:
         if not self.armed:
             return
-        landing = self.mode == LAND or (self.mode == RTL and self.rtl_descending)
-        if landing and landed and self.landed_for() >= self.common.landed_disarm_hysteresis_s:
+        hysteresis = self.common.landed_disarm_hysteresis_s
+        if self.landing() and landed and self.landed_for() >= hysteresis:
             self.disarm("landed")
             return
         disarm_delay = self.params.get("DISARM_DELAY")
@@ -399,18 +368,10 @@ class ArduPilotAutopilot(MockAutopilot):
                 self._set_angle_boost(False)
                 self.vertical_loop.reset()
                 self.control = ClimbRate(0.0, q=quat_from_yaw(self.snapshot().euler[2]))
-        reached = self.snapshot().position_ned[2] <= self.takeoff_down + TAKEOFF_REACHED_M
-        if self.taking_off and not landed and reached:
+        if self.taking_off and not landed and self.takeoff_reached():
             self.taking_off = False  # reached: GUIDED holds the take-off point
         if self.mode == RTL and not self.rtl_descending:
-            s = self.snapshot()
-            home = self.home_ned or (0.0, 0.0, 0.0)
-            if (
-                abs(s.position_ned[0] - home[0]) + abs(s.position_ned[1] - home[1])
-                < RTL_ARRIVAL_RADIUS_M
-            ):
-                self.rtl_descending = True
-                self.control = self.hold_here(climb_rate_down=self.land_speed())
+            self.rtl_descend_at_home()
         if isinstance(self.control, (DirectAttitude, DirectRates)):
             self._apply_direct(landed)
 

@@ -2,10 +2,10 @@
 
 The dialect is pymavlink's ``all`` (common + ardupilotmega + development), the same one
 mavdq's client link uses, so PX4's ``CURRENT_MODE`` and ArduPilot's extensions both
-encode. Signing (issue 5) plugs in here and nowhere else: pass a ``SigningSetup``.
+encode. Signing plugs in here and nowhere else: pass a ``SigningSetup``.
 
-Speed (issue 3's lockstep benchmark): the mock frames every packet itself (struct + a
-C-speed CRC) instead of pymavlink's ``pack``; the bytes are identical
+Speed (the lockstep benchmark, benchmarks/bench_sim.py): the mock frames every packet
+itself (struct + a C-speed CRC) instead of pymavlink's ``pack``; the bytes are identical
 (tests/sim/test_autopilot_codec.py). The streamed hot messages skip the pymavlink
 message object too: ``encode_values`` frames a :class:`FramePlan` straight from field
 values, header and payload in one ``struct`` call. Inbound, the hot SET_ATTITUDE_TARGET
@@ -57,7 +57,7 @@ crc_mcrf4xx: Callable[[bytes], int] = _fastcrc_mcrf4xx or _crc_mcrf4xx_binascii
 
 @dataclass(frozen=True, slots=True)
 class SigningSetup:
-    """MAVLink 2 signing for the autopilot's link (issue 5): secret, link id, policy."""
+    """MAVLink 2 signing for the autopilot's link: secret, link id, policy."""
 
     secret: bytes
     link_id: int = 0

@@ -1,6 +1,6 @@
 """Schema and loader of ``configs/mock-autopilot.yaml``: the autopilot's own tunables.
 
-The airframe lives in S1's ``configs/mock-x650.yaml``; this file is what makes the
+The airframe lives in the plant's ``configs/mock-x650.yaml``; this file is what makes the
 mock behave like PX4 or ArduPilot: boot timing, default streams, parameter table
 and the outer loops the mock flies by itself.
 """
@@ -10,9 +10,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import Field, ValidationError, field_validator
 
 from mavdq.config.loader import format_validation_error, read_yaml_mapping
+from mavdq.config.loader import resolve_path as resolve_config_path  # the one resolver
+from mavdq.config.strict import LAX_TYPES, NonNegativeFloat, PositiveFloat, StrictModel
 from mavdq.errors import ConfigError
 
 Flavour = Literal["px4", "ardupilot"]
@@ -22,16 +24,14 @@ DEFAULT_CONFIG_PATH = Path("configs/mock-autopilot.yaml")
 # Their value comes from the airframe (plant.reported_hover_thrust), not from this file.
 HOVER_THRUST_PARAMS = ("MPC_THR_HOVER", "MOT_THST_HOVER")
 
-PositiveFloat = Annotated[float, Field(gt=0.0)]
-NonNegativeFloat = Annotated[float, Field(ge=0.0)]
 ParamType = Literal["INT8", "UINT8", "INT16", "UINT16", "INT32", "UINT32", "REAL32"]
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+class _Schema(StrictModel):
+    model_config = LAX_TYPES  # as the plant's file (mavdq.sim.physics.params) reads its YAML
 
 
-class HomeConfig(_Strict):
+class HomeConfig(_Schema):
     """Geodetic origin of LOCAL_POSITION_NED (HOME_POSITION, GLOBAL_POSITION_INT)."""
 
     latitude_deg: Annotated[float, Field(ge=-90.0, le=90.0)]
@@ -39,7 +39,7 @@ class HomeConfig(_Strict):
     altitude_m: float
 
 
-class GuidanceConfig(_Strict):
+class GuidanceConfig(_Schema):
     """Gains of the loops the mock flies itself (hold, land, take-off, climb rate)."""
 
     position_p: PositiveFloat
@@ -52,14 +52,14 @@ class GuidanceConfig(_Strict):
     yaw_p: PositiveFloat
 
 
-class CommonConfig(_Strict):
+class CommonConfig(_Schema):
     control_rate_hz: Annotated[float, Field(ge=10.0, le=1000.0)]
     home: HomeConfig
     guidance: GuidanceConfig
     landed_disarm_hysteresis_s: NonNegativeFloat
 
 
-class ParamDefault(_Strict):
+class ParamDefault(_Schema):
     """One parameter: its MAVLink type and default value.
 
     ``value: null`` is allowed only for the hover-thrust parameters, whose value the
@@ -70,13 +70,13 @@ class ParamDefault(_Strict):
     value: float | None
 
 
-class VersionConfig(_Strict):
+class VersionConfig(_Schema):
     major: Annotated[int, Field(ge=0, le=255)]
     minor: Annotated[int, Field(ge=0, le=255)]
     patch: Annotated[int, Field(ge=0, le=255)]
 
 
-class FlavourConfig(_Strict):
+class FlavourConfig(_Schema):
     """What differs between the PX4 and the ArduPilot face."""
 
     estimator_ready_s: NonNegativeFloat
@@ -108,7 +108,7 @@ class FlavourConfig(_Strict):
         return value
 
 
-class AutopilotConfig(_Strict):
+class AutopilotConfig(_Schema):
     """The whole of ``configs/mock-autopilot.yaml``."""
 
     common: CommonConfig
@@ -117,16 +117,6 @@ class AutopilotConfig(_Strict):
 
     def flavour(self, name: Flavour) -> FlavourConfig:
         return self.px4 if name == "px4" else self.ardupilot
-
-
-def resolve_config_path(path: str | Path) -> Path:
-    """A relative path as given when it exists from the working directory, else from the
-    repository root (so ``configs/...`` works from anywhere in a source checkout)."""
-    path = Path(path)
-    if path.is_absolute() or path.exists():
-        return path
-    in_repo = Path(__file__).resolve().parents[4] / path
-    return in_repo if in_repo.exists() else path
 
 
 def load_autopilot_config(path: str | Path = DEFAULT_CONFIG_PATH) -> AutopilotConfig:

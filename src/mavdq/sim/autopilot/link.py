@@ -8,7 +8,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import all as mavlink
 
-# Streams a telemetry gap silences (S1's Telemetry: "attitude/position streams").
+# Streams a telemetry gap silences (the plant config's Telemetry: "attitude/position streams").
 GAPPED_STREAMS = frozenset(
     {
         mavlink.MAVLINK_MSG_ID_ATTITUDE,
@@ -24,7 +24,7 @@ _UNIFORM_BLOCK = 256  # uniforms drawn per numpy call (one call costs about as m
 
 @dataclass(slots=True)
 class LinkImpairment:
-    """Telemetry latency and gaps from the scenario (S1's ``telemetry`` section)."""
+    """Telemetry latency and gaps from the scenario (``telemetry`` in configs/mock-x650.yaml)."""
 
     latency_s: float = 0.0
     gap_probability: float = 0.0  # per second of flight

@@ -36,14 +36,7 @@ from mavdq.sim.autopilot.commands import (
     TEMPORARILY_REJECTED,
     Command,
 )
-from mavdq.sim.autopilot.controls import (
-    AttitudeTarget,
-    DirectAttitude,
-    DirectRates,
-    Hold,
-    Idle,
-)
-from mavdq.sim.autopilot.guidance import HoldTarget
+from mavdq.sim.autopilot.controls import AttitudeTarget, DirectAttitude, DirectRates, Idle
 
 # px4_custom_mode.h
 MAIN_MANUAL, MAIN_ALTCTL, MAIN_POSCTL, MAIN_AUTO = 1, 2, 3, 4
@@ -85,8 +78,6 @@ _ROLL_PITCH_RATE_IGNORE = (
     | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
 )
 _YAW_RATE_IGNORE = mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
-RTL_ARRIVAL_RADIUS_M = 0.5  # start descending once this close to home
-TAKEOFF_REACHED_M = 0.15  # AUTO.TAKEOFF hands over to HOLD within this of the target
 
 
 def custom_mode_word(mode: Mode) -> int:
@@ -114,12 +105,13 @@ class Px4Autopilot(MockAutopilot):
     )
     arming_refused_result = TEMPORARILY_REJECTED
     disarm_refused_text = "Disarming denied: not landed"
+    unknown_arm_action_result = TEMPORARILY_REJECTED
+    land_mode = LAND
+    rtl_mode = RTL
 
     def __init__(self, *args: object, **kwargs: object) -> None:
         super().__init__(*args, **kwargs)  # type: ignore[arg-type]
         self.mode: Mode = HOLD
-        self.takeoff_down = 0.0
-        self.rtl_descending = False
         self.plant.set_angle_boost(False)  # PX4 does not boost thrust with tilt (DESIGN §7)
 
     # --- telemetry ------------------------------------------------------------
@@ -138,14 +130,8 @@ class Px4Autopilot(MockAutopilot):
         standard = STANDARD_MODES.get(self.mode, mavlink.MAV_STANDARD_MODE_NON_STANDARD)
         return mavlink.MAVLink_current_mode_message(standard, word, word)
 
-    def landed_state(self) -> int:
-        if self.landed():
-            return mavlink.MAV_LANDED_STATE_ON_GROUND
-        if self.mode == LAND or (self.mode == RTL and self.rtl_descending):
-            return mavlink.MAV_LANDED_STATE_LANDING
-        if self.mode == TAKEOFF:
-            return mavlink.MAV_LANDED_STATE_TAKEOFF
-        return mavlink.MAV_LANDED_STATE_IN_AIR
+    def in_takeoff(self) -> bool:
+        return self.mode == TAKEOFF
 
     # --- parameters the mock's own loops use ----------------------------------
 
@@ -159,6 +145,9 @@ class Px4Autopilot(MockAutopilot):
 
     def max_descent_rate(self) -> float:
         return self.params.get("MPC_Z_VEL_MAX_DN")
+
+    def land_speed(self) -> float:
+        return self.params.get("MPC_LAND_SPEED")
 
     # --- offboard -------------------------------------------------------------
 
@@ -245,21 +234,13 @@ class Px4Autopilot(MockAutopilot):
         elif mode == HOLD:
             self.control = self.hold_here()
         elif mode == LAND:
-            self.control = self.hold_here(climb_rate_down=self.params.get("MPC_LAND_SPEED"))
+            self.control = self.hold_here(climb_rate_down=self.land_speed())
         elif mode == TAKEOFF:
-            altitude = takeoff_altitude or self.params.get("MIS_TAKEOFF_ALT")
-            home_down = self.home_ned[2] if self.home_ned is not None else 0.0
-            self.takeoff_down = home_down - altitude
-            self.control = self.hold_here(down=self.takeoff_down)
+            self.climb_to(takeoff_altitude or self.params.get("MIS_TAKEOFF_ALT"))
         elif mode == RTL:
-            self.control = self._rtl_target()
+            self.control = self.rtl_target()
         if changed:
             self.send_message_now(mavlink.MAVLINK_MSG_ID_CURRENT_MODE)  # PX4 sends it on change
-
-    def _rtl_target(self) -> Hold:
-        s = self.snapshot()
-        home = self.home_ned or (0.0, 0.0, 0.0)
-        return Hold(HoldTarget(home[0], home[1], s.position_ned[2], s.euler[2]))
 
     def cmd_set_mode(self, cmd: Command) -> int:
         base_mode = cmd.i(1)
@@ -277,22 +258,13 @@ class Px4Autopilot(MockAutopilot):
         if cmd.i(1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             self.set_mode((main, sub if main == MAIN_AUTO else 0))
 
-    def handle_command(self, cmd: Command) -> int:
-        c = cmd.command
-        if c == mavlink.MAV_CMD_NAV_TAKEOFF:
-            return self._cmd_takeoff(cmd)
-        if c == mavlink.MAV_CMD_NAV_LAND:
-            return self.set_mode(LAND)
-        if c == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            return self.set_mode(RTL)
-        if c == mavlink.MAV_CMD_DO_FLIGHTTERMINATION:
-            if cmd.p(1) > 0.5 and self.armed:
-                self.disarm("flight termination")
-                return ACCEPTED
-            return DENIED
-        return super().handle_command(cmd)
+    def cmd_flight_termination(self, cmd: Command) -> int:
+        if cmd.p(1) > 0.5 and self.armed:
+            self.disarm("flight termination")
+            return ACCEPTED
+        return DENIED
 
-    def _cmd_takeoff(self, cmd: Command) -> int:
+    def cmd_takeoff(self, cmd: Command) -> int:
         """param7 is the take-off altitude AMSL (PX4 Navigator takeoff); NaN -> MIS_TAKEOFF_ALT."""
         if not self.estimator_ready:
             return TEMPORARILY_REJECTED
@@ -325,8 +297,6 @@ class Px4Autopilot(MockAutopilot):
 
     def on_reboot(self) -> None:
         self.mode = HOLD
-        self.takeoff_down = 0.0
-        self.rtl_descending = False
 
     # --- timers and failsafes -------------------------------------------------
 
@@ -349,17 +319,10 @@ class Px4Autopilot(MockAutopilot):
                 self.disarm("auto disarm preflight")
                 return
         if self.mode == TAKEOFF and not landed:
-            if self.snapshot().position_ned[2] <= self.takeoff_down + TAKEOFF_REACHED_M:
-                self._enter(HOLD)
+            if self.takeoff_reached():
+                self._enter(HOLD)  # AUTO.TAKEOFF hands over to HOLD
         elif self.mode == RTL and not self.rtl_descending:
-            s = self.snapshot()
-            home = self.home_ned or (0.0, 0.0, 0.0)
-            if (
-                abs(s.position_ned[0] - home[0]) + abs(s.position_ned[1] - home[1])
-                < RTL_ARRIVAL_RADIUS_M
-            ):
-                self.rtl_descending = True
-                self.control = self.hold_here(climb_rate_down=self.params.get("MPC_LAND_SPEED"))
+            self.rtl_descend_at_home()
 
     def _offboard_lost(self) -> None:
         """failsafe.cpp fromOffboardLossActParam, with the no-RC simplification above."""
@@ -374,9 +337,6 @@ class Px4Autopilot(MockAutopilot):
             self.disarm("offboard loss failsafe")
         else:  # 0 Position, 1 Altitude, 2 Stabilized (need RC: held instead), 5 Hold
             self._enter(HOLD)
-
-    def on_param_changed(self, name: str) -> None:
-        pass
 
     def mode_name(self) -> str:
         return MODE_NAMES.get(self.mode, f"{self.mode[0]}/{self.mode[1]}")

@@ -13,18 +13,9 @@ from __future__ import annotations
 import math
 
 from mavdq.sim.physics.params import AttitudeControl
-from mavdq.sim.physics.rotations import Quat, Vec3
+from mavdq.sim.physics.rotations import Quat, Vec3, quat_multiply
 
-
-def _mul(a: Quat, b: Quat) -> Quat:
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return (
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    )
+_mul = quat_multiply  # the reference form the unrolled update below inlines
 
 
 def _conj_mul(a: Quat, b: Quat) -> Quat:

@@ -15,34 +15,33 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import Field, ValidationError, model_validator
 
 from mavdq.config.loader import deep_merge
+from mavdq.config.strict import LAX_TYPES, NonNegativeFloat, PositiveFloat, StrictModel
 from mavdq.errors import ConfigError
 
-PositiveFloat = Annotated[float, Field(gt=0.0)]
-NonNegativeFloat = Annotated[float, Field(ge=0.0)]
 Fraction = Annotated[float, Field(ge=0.0, le=1.0)]
 Vec3 = tuple[float, float, float]
 NonNegativeVec3 = tuple[NonNegativeFloat, NonNegativeFloat, NonNegativeFloat]
 PositiveVec3 = tuple[PositiveFloat, PositiveFloat, PositiveFloat]
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+class _Schema(StrictModel):
+    model_config = LAX_TYPES  # YAML lists stand for the tuples below
 
 
 # --- plant ---------------------------------------------------------------------
 
 
-class Rotor(_Strict):
+class Rotor(_Schema):
     """One rotor: position of its hub in body FRD and its spin seen from above."""
 
     position_m: tuple[float, float] = Field(description="hub x (forward), y (right) in metres")
     direction: Literal["ccw", "cw"] = Field(description="'ccw' or 'cw' seen from above")
 
 
-class Airframe(_Strict):
+class Airframe(_Schema):
     mass_kg: PositiveFloat
     inertia_kg_m2: PositiveVec3 = Field(description="principal inertia Ixx, Iyy, Izz")
     rotors: tuple[Rotor, Rotor, Rotor, Rotor] = Field(
@@ -53,18 +52,18 @@ class Airframe(_Strict):
     linear_drag_n_per_m_s: NonNegativeVec3 = Field(description="body FRD drag per m/s airspeed")
 
 
-class Motors(_Strict):
+class Motors(_Schema):
     time_constant_up_s: PositiveFloat
     time_constant_down_s: PositiveFloat
 
 
-class InnerLoop(_Strict):
+class InnerLoop(_Schema):
     rate_hz: Annotated[float, Field(ge=250.0)] = Field(description="rate loop, >= 250 Hz")
     setpoint_delay_s: NonNegativeFloat
     torque_input_delay_s: NonNegativeFloat
 
 
-class RateControl(_Strict):
+class RateControl(_Schema):
     """PX4 ``RateControl`` gains, on torque normalised by the allocator (``MC_*RATE_*``)."""
 
     p: NonNegativeVec3
@@ -86,7 +85,7 @@ class RateControl(_Strict):
         return _radians3(self.accel_limit_deg_s2)
 
 
-class AttitudeControl(_Strict):
+class AttitudeControl(_Schema):
     """PX4 ``AttitudeControl``: P on the quaternion error (``MC_*_P``, ``MC_YAW_WEIGHT``)."""
 
     p: NonNegativeVec3
@@ -98,11 +97,11 @@ class AttitudeControl(_Strict):
         return _radians3(self.rate_limit_deg_s)
 
 
-class Allocation(_Strict):
+class Allocation(_Schema):
     yaw_margin: NonNegativeFloat = Field(description="PX4 MINIMUM_YAW_MARGIN")
 
 
-class AngleBoost(_Strict):
+class AngleBoost(_Schema):
     """ArduPilot ``get_throttle_boosted``: thrust / cos(tilt), for the ArduPilot flavour."""
 
     enabled: bool
@@ -110,7 +109,7 @@ class AngleBoost(_Strict):
     inverted_gain: PositiveFloat
 
 
-class PlantConfig(_Strict):
+class PlantConfig(_Schema):
     physics_rate_hz: PositiveFloat
     airframe: Airframe
     motors: Motors
@@ -143,11 +142,11 @@ class PlantConfig(_Strict):
 # --- scenarios -----------------------------------------------------------------
 
 
-class Wind(_Strict):
+class Wind(_Schema):
     force_ned_n: Vec3 = (0.0, 0.0, 0.0)
 
 
-class Gust(_Strict):
+class Gust(_Schema):
     """1-cosine gust: ``F(t) = F_peak (1 - cos(2π (t - start) / duration)) / 2``."""
 
     start_s: NonNegativeFloat
@@ -155,7 +154,7 @@ class Gust(_Strict):
     peak_force_ned_n: Vec3
 
 
-class Turbulence(_Strict):
+class Turbulence(_Schema):
     """Dryden-style turbulence (MIL-F-8785C, simplified to first-order per axis)."""
 
     sigma_m_s: NonNegativeVec3 = Field(description="RMS gust velocity north, east, down")
@@ -163,14 +162,14 @@ class Turbulence(_Strict):
     mean_wind_m_s: PositiveFloat = Field(description="speed carrying the frozen field past")
 
 
-class ModelError(_Strict):
+class ModelError(_Schema):
     """True plant = nominal x factor; the inner loops keep the nominal values."""
 
     mass_factor: PositiveFloat = 1.0
     inertia_factor: PositiveVec3 = (1.0, 1.0, 1.0)
 
 
-class Sensors(_Strict):
+class Sensors(_Schema):
     """White noise (1σ) and constant bias on what the autopilot face publishes."""
 
     position_noise_m: NonNegativeFloat = 0.0
@@ -183,8 +182,8 @@ class Sensors(_Strict):
     rate_bias_rad_s: Vec3 = (0.0, 0.0, 0.0)
 
 
-class Telemetry(_Strict):
-    """Link effects the MAVLink face applies to what it streams (S2 owns the behaviour).
+class Telemetry(_Schema):
+    """Link effects the MAVLink face applies to what it streams (:mod:`mavdq.sim.autopilot.link`).
 
     ``gap_probability`` is the chance, per second of flight, that a gap starts;
     a gap silences the attitude/position streams for a length drawn uniformly
@@ -196,7 +195,7 @@ class Telemetry(_Strict):
     gap_max_s: NonNegativeFloat = 0.0
 
 
-class Scenario(_Strict):
+class Scenario(_Schema):
     """What the world does to the plant: every field off unless the YAML turns it on."""
 
     description: str = ""
@@ -210,12 +209,12 @@ class Scenario(_Strict):
     telemetry: Telemetry = Telemetry()
 
 
-class MockFile(_Strict):
+class MockFile(_Schema):
     plant: PlantConfig
     scenarios: dict[str, dict[str, Any]]
 
 
-class MockConfig(_Strict):
+class MockConfig(_Schema):
     """A plant with one resolved scenario: what :class:`~mavdq.sim.physics.Plant` takes."""
 
     source: str

@@ -15,9 +15,9 @@ Every setpoint is held until replaced, like a real rate loop; failsafes on stale
 setpoints belong to the MAVLink face. Same config + same seed + same calls ->
 the same trajectory, with disturbances off or on.
 
-``Plant._run`` runs these stages fused into one loop, in :mod:`.kernel` (issue 3: the
-lockstep mock must run >= 100x real time; compiled by mypyc when installed, see
-:mod:`.kernel_select`); the stage modules stay the reference forms, and
+``Plant._run`` runs these stages fused into one loop, in :mod:`.kernel` (the
+lockstep mock must run >= 100x real time, benchmarks/bench_sim.py; compiled by mypyc
+when installed, see :mod:`.kernel_select`); the stage modules stay the reference forms, and
 tests/sim/test_physics_fused.py checks the fused loop against them bit for bit.
 """
 

@@ -7,13 +7,9 @@ import logging
 
 from mavdq.errors import UserError
 from mavdq.link.connection import TcpSpec
-from mavdq.link.transport import Receiver
+from mavdq.link.transports.base import AsyncioTransport
 
 log = logging.getLogger(__name__)
-
-
-def _ignore(data: bytes) -> None:
-    pass
 
 
 class _Protocol(asyncio.Protocol):
@@ -27,15 +23,15 @@ class _Protocol(asyncio.Protocol):
         self._owner._on_lost(exc)
 
 
-class TcpTransport:
+class TcpTransport(AsyncioTransport):
     """A stream socket; ``data_received`` hands each read straight to the receiver."""
 
+    _transport: asyncio.Transport | None
+
     def __init__(self, spec: TcpSpec) -> None:
-        self.spec = spec
+        super().__init__(spec)
+        self.spec: TcpSpec = spec
         self.lost = False
-        self.send_errors = 0
-        self._receiver: Receiver = _ignore
-        self._transport: asyncio.Transport | None = None
 
     @classmethod
     async def open(cls, spec: TcpSpec, connect_timeout_s: float) -> TcpTransport:
@@ -59,19 +55,9 @@ class TcpTransport:
         self._transport = transport
         return self
 
-    def set_receiver(self, callback: Receiver) -> None:
-        self._receiver = callback
-
-    def send(self, data: bytes) -> None:
-        if self._transport is None or self._transport.is_closing():
-            self.send_errors += 1
-            return
+    def _write(self, data: bytes) -> None:
+        assert self._transport is not None  # (send checked it)
         self._transport.write(data)
-
-    def close(self) -> None:
-        if self._transport is not None:
-            self._transport.close()
-            self._transport = None
 
     def _on_lost(self, exc: Exception | None) -> None:
         if self._transport is not None:  # not our own close()

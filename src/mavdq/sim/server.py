@@ -1,6 +1,8 @@
-"""Real-time runners: the sans-IO mock autopilot on a UDP or TCP socket, paced by the wall clock.
+"""The mock as a server: the sans-IO autopilot on a socket or serial line, paced by the wall
+clock (``mavdq sim``).
 
-Endpoints, as pymavlink connection strings seen from the autopilot's side:
+Where it serves (``--listen``, a :class:`ListenAddress`), as pymavlink connection strings
+seen from the autopilot's side:
 
 * ``udpout:HOST:PORT`` (PX4 default ``udpout:127.0.0.1:14540``): send to HOST:PORT from
   an ephemeral (or given) local port, and answer whoever talks to us, as PX4 SITL's
@@ -26,6 +28,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from mavdq.errors import UserError
+from mavdq.link.transports.udp import local_host_for
 from mavdq.sim.autopilot.base import MockAutopilot
 
 DEFAULT_URLS = {"px4": "udpout:127.0.0.1:14540", "ardupilot": "tcp:127.0.0.1:5760"}
@@ -34,7 +37,9 @@ MAX_LAG_S = 0.25  # beyond this behind the wall clock, re-anchor instead of catc
 
 
 @dataclass(frozen=True, slots=True)
-class Endpoint:
+class ListenAddress:
+    """Where the mock serves: a socket address, a real serial device or a pty."""
+
     kind: str  # "udpout" | "udpin" | "tcp" | "pty" | "serial"
     host: str  # the device for "serial"
     port: int  # the baud rate for "serial"
@@ -48,11 +53,11 @@ class Endpoint:
 _FORMS = "udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, pty or serial:DEVICE:BAUD"
 
 
-def parse_endpoint(url: str) -> Endpoint:
+def parse_listen_address(url: str) -> ListenAddress:
     """``udpout:H:P``, ``udpin:H:P``, ``tcp:H:P``, ``tcpin:H:P`` (IPv6 hosts in brackets),
     ``pty`` or ``serial:DEVICE:BAUD``."""
     if url.strip().lower() == "pty":
-        return Endpoint("pty", "", 0)
+        return ListenAddress("pty", "", 0)
     kind, sep, rest = url.partition(":")
     kind = kind.lower()
     if kind == "tcpin":
@@ -63,7 +68,7 @@ def parse_endpoint(url: str) -> Endpoint:
             raise UserError(
                 f"--listen {url!r}: expected serial:DEVICE:BAUD, e.g. serial:/dev/ttyUSB0:921600"
             )
-        return Endpoint("serial", device, int(baud))
+        return ListenAddress("serial", device, int(baud))
     if not sep or kind not in ("udpout", "udpin", "tcp"):
         raise UserError(f"--listen {url!r}: expected {_FORMS}")
     host, sep, port_text = rest.rpartition(":")
@@ -76,16 +81,7 @@ def parse_endpoint(url: str) -> Endpoint:
         raise UserError(f"--listen {url!r}: port {port_text!r} is not a number") from None
     if not 0 <= port <= 65535 or (kind == "udpout" and port == 0):
         raise UserError(f"--listen {url!r}: port must be 1..65535")
-    return Endpoint(kind, host, port)
-
-
-def _local_host_for(remote: str) -> str:
-    """Bind to loopback when talking to loopback (nothing leaves the machine), else to all."""
-    if remote == "localhost" or remote.startswith("127."):
-        return "127.0.0.1"
-    if remote == "::1":
-        return "::1"
-    return "::" if ":" in remote else "0.0.0.0"
+    return ListenAddress(kind, host, port)
 
 
 @dataclass(slots=True)
@@ -214,17 +210,17 @@ class _TcpServer:
 
 
 class SimServer:
-    """A running real-time mock on one endpoint: start, read ``address``, stop."""
+    """A running real-time mock at one listen address: start, read ``address``, stop."""
 
     def __init__(
         self,
         autopilot: MockAutopilot,
-        endpoint: Endpoint,
+        listen: ListenAddress,
         speed: float = 1.0,
         local_port: int = 0,
         batch_s: float = DEFAULT_BATCH_S,
     ) -> None:
-        self.endpoint = endpoint
+        self.listen = listen
         self.local_port = local_port
         self.runner = RealTimeRunner(autopilot, speed, batch_s)
         self.address: tuple[str, int] | None = None  # where the mock's socket is bound
@@ -236,7 +232,7 @@ class SimServer:
 
     async def start(self) -> None:
         loop = asyncio.get_running_loop()
-        ep = self.endpoint
+        ep = self.listen
         try:
             if ep.kind in ("pty", "serial"):
                 from mavdq.sim.serial_link import SerialLink
@@ -255,7 +251,7 @@ class SimServer:
                 self._closers.append(server.close)
             else:
                 if ep.kind == "udpout":
-                    local = (_local_host_for(ep.host), self.local_port)
+                    local = (local_host_for(ep.host), self.local_port)
                     remote: tuple[str, int] | None = (ep.host, ep.port)
                 else:
                     local = (ep.host, ep.port)
@@ -270,7 +266,7 @@ class SimServer:
         self._task = asyncio.create_task(self.runner.run(self._stop))
 
     def describe(self) -> str:
-        ep = self.endpoint
+        ep = self.listen
         if ep.kind == "pty":
             return f"on serial {self.serial_path} (a pseudo-terminal; connect to it)"
         if ep.kind == "serial":

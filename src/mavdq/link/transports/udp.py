@@ -10,15 +10,11 @@ from typing import Any
 
 from mavdq.errors import UserError
 from mavdq.link.connection import UdpSpec
-from mavdq.link.transport import Receiver
+from mavdq.link.transports.base import AsyncioTransport
 
 log = logging.getLogger(__name__)
 
 Address = tuple[Any, ...]
-
-
-def _ignore(data: bytes) -> None:
-    pass
 
 
 class _Protocol(asyncio.DatagramProtocol):
@@ -34,16 +30,16 @@ class _Protocol(asyncio.DatagramProtocol):
         log.debug("%s: %s", self._owner.spec.url, exc)
 
 
-class UdpTransport:
+class UdpTransport(AsyncioTransport):
     """One UDP socket. ``peer`` is where :meth:`send` goes; ``None`` until a udpin hears someone."""
 
+    _transport: asyncio.DatagramTransport | None
+
     def __init__(self, spec: UdpSpec, peer: Address | None) -> None:
-        self.spec = spec
+        super().__init__(spec)
+        self.spec: UdpSpec = spec
         self.peer = peer
         self.unsent = 0  # udpin packets dropped because nobody has spoken to us yet
-        self.send_errors = 0
-        self._receiver: Receiver = _ignore
-        self._transport: asyncio.DatagramTransport | None = None
 
     @classmethod
     async def open(cls, spec: UdpSpec) -> UdpTransport:
@@ -60,7 +56,7 @@ class UdpTransport:
             local: Address = address
         else:
             self = cls(spec, peer=address)
-            local = (_local_host_for(address[0], family), 0)
+            local = (local_host_for(address[0], family), 0)
         try:
             transport, _ = await loop.create_datagram_endpoint(
                 lambda: _Protocol(self), local_addr=local[:2], family=family
@@ -82,22 +78,12 @@ class UdpTransport:
             raise RuntimeError("transport is closed")
         return tuple(self._transport.get_extra_info("sockname"))
 
-    def set_receiver(self, callback: Receiver) -> None:
-        self._receiver = callback
-
-    def send(self, data: bytes) -> None:
-        if self._transport is None or self._transport.is_closing():
-            self.send_errors += 1
-            return
+    def _write(self, data: bytes) -> None:
         if self.peer is None:
             self.unsent += 1
             return
+        assert self._transport is not None  # (send checked it)
         self._transport.sendto(data, self.peer)
-
-    def close(self) -> None:
-        if self._transport is not None:
-            self._transport.close()
-            self._transport = None
 
     def _on_datagram(self, data: bytes, addr: Address) -> None:
         if self.spec.mode == "udpin":
@@ -105,12 +91,23 @@ class UdpTransport:
         self._receiver(data)
 
 
-def _local_host_for(host: str, family: int) -> str:
-    """Bind loopback for a loopback peer, otherwise every interface."""
+def local_host_for(host: str, family: int | None = None) -> str:
+    """Where a socket that talks to ``host`` binds: loopback for a loopback peer (nothing
+    leaves the machine, nothing outside can reach the socket), otherwise every interface.
+
+    ``host`` is an address literal or a name; only ``localhost`` counts as a loopback
+    name (others are not resolved here). ``family`` is the socket's; without it, an
+    IPv6 literal means IPv6 and anything else IPv4, as a socket that sends to an
+    unresolved name resolves it.
+    """
     try:
-        loopback = ipaddress.ip_address(host).is_loopback
+        address = ipaddress.ip_address(host)
     except ValueError:
-        loopback = False
+        address = None
+    loopback = host.lower() == "localhost" if address is None else address.is_loopback
+    if family is None:
+        ipv6 = address is not None and address.version == 6
+        family = socket.AF_INET6 if ipv6 else socket.AF_INET
     if family == socket.AF_INET6:
         return "::1" if loopback else "::"
     return "127.0.0.1" if loopback else "0.0.0.0"
