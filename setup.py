@@ -1,4 +1,10 @@
-"""Build hook: compile the plant's stepping kernel with mypyc, when that is possible.
+"""Build hooks: ship the default configs and missions, and compile the plant's stepping
+kernel with mypyc when that is possible.
+
+The top-level ``configs/*.yaml`` and ``missions/*.yaml`` stay their one source: a wheel
+gets a copy of each inside the package, as ``mavdq/data/{configs,missions}/``, which
+mavdq finds through importlib.resources (mavdq.config.loader.resolve_path); an editable
+install finds them in the checkout instead.
 
 Everything else about the package is declared in pyproject.toml. The kernel
 (src/mavdq/sim/physics/kernel.py) is plain typed Python; compiled, the lockstep mock
@@ -12,12 +18,14 @@ from __future__ import annotations
 
 import hashlib
 import os
+import shutil
 import sys
 from pathlib import Path
 from typing import Any
 
 from setuptools import setup
 from setuptools.command.build_ext import build_ext
+from setuptools.command.build_py import build_py
 
 KERNEL = "src/mavdq/sim/physics/kernel.py"
 KERNEL_MODULE = "mavdq.sim.physics.kernel"
@@ -25,6 +33,7 @@ BUILT_FROM = "kernel.sha256"  # beside the compiled module: the source it was bu
 # No fused multiply-add: the compiled kernel must round exactly as Python does
 # (GCC contracts a*b + c by default on aarch64).
 STRICT_FLOATS = ["-ffp-contract=off"]
+SHIPPED = ("configs", "missions")  # top-level folders copied to mavdq/data/ in a wheel
 
 
 def _warn(why: object) -> None:
@@ -72,6 +81,30 @@ class OptionalBuildExt(build_ext):
                 Path(KERNEL).with_name(BUILT_FROM).write_text(digest)
 
 
+class BuildPyWithData(build_py):
+    """Copies ``configs/*.yaml`` and ``missions/*.yaml`` into the built package.
+
+    Not in an editable install (there mavdq reads the checkout's own folders). A source
+    tree without them (a Docker stage that copies only ``src/``) builds a package without
+    them, with a warning: mavdq then needs the files beside it, as it did before.
+    """
+
+    def run(self) -> None:
+        super().run()
+        if getattr(self, "editable_mode", False):
+            return
+        for kind in SHIPPED:
+            target = Path(self.build_lib, "mavdq", "data", kind)
+            shutil.rmtree(target, ignore_errors=True)  # no stale copy of a deleted file
+            sources = sorted(Path(kind).glob("*.yaml"))
+            if not sources:
+                print(f"warning: no {kind}/*.yaml to ship inside the package", file=sys.stderr)
+                continue
+            target.mkdir(parents=True)
+            for source in sources:
+                self.copy_file(str(source), str(target / source.name))
+
+
 def _ext_modules() -> list[Any]:
     if os.environ.get("MAVDQ_NO_COMPILE"):
         return []
@@ -92,4 +125,7 @@ def _ext_modules() -> list[Any]:
     return extensions
 
 
-setup(ext_modules=_ext_modules(), cmdclass={"build_ext": OptionalBuildExt})
+setup(
+    ext_modules=_ext_modules(),
+    cmdclass={"build_ext": OptionalBuildExt, "build_py": BuildPyWithData},
+)

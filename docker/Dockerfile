@@ -13,8 +13,11 @@ ENV PIP_NO_CACHE_DIR=1 \
     PATH=/opt/venv/bin:$PATH
 RUN python -m venv /opt/venv
 WORKDIR /opt/mavdq-src
-COPY pyproject.toml setup.py README.md ./
+COPY pyproject.toml setup.py README.md MANIFEST.in ./
 COPY src ./src
+# shipped inside the wheel as package data, so `mavdq fly hover` works from any folder
+COPY configs ./configs
+COPY missions ./missions
 # The README installs with `pip install -e '.[dev]'` (an editable checkout with the test
 # tools). This image installs the same package non-editable, without the dev extra:
 # nobody edits the source inside the container, so it needs neither pytest/ruff nor a

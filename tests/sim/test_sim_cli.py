@@ -14,7 +14,7 @@ from pymavlink import mavutil
 
 from mavdq.cli import main
 from mavdq.errors import UserError
-from mavdq.sim.transport import DEFAULT_URLS, Endpoint, parse_endpoint
+from mavdq.sim.server import DEFAULT_URLS, ListenAddress, parse_listen_address
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -117,11 +117,12 @@ def test_bad_input_is_one_line_and_exit_2(
     assert captured.out == ""
 
 
-def test_endpoint_strings() -> None:
-    assert parse_endpoint(DEFAULT_URLS["px4"]) == Endpoint("udpout", "127.0.0.1", 14540)
-    assert parse_endpoint(DEFAULT_URLS["ardupilot"]) == Endpoint("tcp", "127.0.0.1", 5760)
-    assert parse_endpoint("tcpin:0.0.0.0:5760") == Endpoint("tcp", "0.0.0.0", 5760)
-    assert parse_endpoint("udpin:[::1]:14550") == Endpoint("udpin", "::1", 14550)
+def test_listen_address_strings() -> None:
+    parse, at = parse_listen_address, ListenAddress
+    assert parse(DEFAULT_URLS["px4"]) == at("udpout", "127.0.0.1", 14540)
+    assert parse(DEFAULT_URLS["ardupilot"]) == at("tcp", "127.0.0.1", 5760)
+    assert parse("tcpin:0.0.0.0:5760") == at("tcp", "0.0.0.0", 5760)
+    assert parse("udpin:[::1]:14550") == at("udpin", "::1", 14550)
     for bad in ("udpout:127.0.0.1:0", "udp:1.2.3.4:5", "tcp:5760", "udpin:host:99999"):
         with pytest.raises(UserError):
-            parse_endpoint(bad)
+            parse(bad)

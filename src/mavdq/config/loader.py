@@ -1,10 +1,13 @@
 """Load and validate ``configs/*.yaml``; every failure is one line a pilot can act on.
 
 ``configs/x650.yaml: channels.x.K: expected 4 numbers [k1 k2 k3 k4 for e_1..e_4], got 3``
+
+Also where a named file is found (:func:`resolve_path`), for configs and missions alike.
 """
 
 from __future__ import annotations
 
+import importlib.resources
 from pathlib import Path
 from typing import Annotated, Any, Literal, get_args, get_origin
 
@@ -22,6 +25,61 @@ _LEVELS: dict[str, type[BaseModel]] = {
 _ADAPTER: TypeAdapter[ControllerConfig] = TypeAdapter(
     Annotated[ControllerConfig, Field(discriminator="input")]
 )
+
+
+SHIPPED_KINDS = ("configs", "missions")
+"""the top-level folders shipped with mavdq, inside the package as ``mavdq/data/<kind>/``"""
+
+
+def shipped_folder(kind: str) -> Path | None:
+    """The shipped ``configs/`` or ``missions/``: the copy a wheel carries in the package
+    (setup.py puts it there at build time), else the checkout's own top-level folder (an
+    editable install, where the package is the source tree)."""
+    packaged = importlib.resources.files("mavdq") / "data" / kind
+    if isinstance(packaged, Path) and packaged.is_dir():
+        return packaged
+    checkout = Path(__file__).resolve().parents[3]
+    if (checkout / "pyproject.toml").is_file() and (checkout / kind).is_dir():
+        return checkout / kind
+    return None
+
+
+def shipped_names(kind: str) -> list[str]:
+    folder = shipped_folder(kind)
+    return sorted(p.stem for p in folder.glob("*.yaml")) if folder is not None else []
+
+
+def resolve_path(path: str | Path, kind: str = "configs", *, beside: Path | None = None) -> Path:
+    """The file a user, a mission or a default names, found the one way every loader shares.
+
+    In order: an existing path as given (``beside``: relative to that folder, as a mission's
+    ``config:`` is to the mission file); for a bare name (``x650``, ``hover.yaml``: a shipped
+    file of ``kind``) or a ``configs/NAME.yaml`` / ``../configs/NAME.yaml`` path, the shipped
+    file of that name, so defaults, shipped missions and copies of them work from any folder
+    and from an installed wheel; else the path as given, for the loader's "no such file".
+    A bare name that is neither is that one-line error here, listing the shipped names.
+    """
+    given = Path(path)
+    here = beside / given if beside is not None and not given.is_absolute() else given
+    if beside is not None:
+        here = here.resolve()
+    if here.exists():
+        return here
+    bare = not given.is_absolute() and given.parent == Path(".")
+    shaped = [k for k in SHIPPED_KINDS if given.parent in (Path(k), Path("..", k))]
+    if bare or shaped:
+        kind = shaped[0] if shaped else kind
+        name = given.name if given.suffix == ".yaml" else f"{given.name}.yaml"
+        folder = shipped_folder(kind)
+        if folder is not None and (folder / name).is_file():
+            return folder / name
+        if bare:
+            names = ", ".join(shipped_names(kind)) or "none found"
+            raise ConfigError(
+                f"{here}: no such file, nor a shipped {kind.removesuffix('s')} of that name "
+                f"(shipped: {names})"
+            )
+    return here
 
 
 def read_yaml_mapping(path: str | Path) -> dict[str, Any]:

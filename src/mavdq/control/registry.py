@@ -1,4 +1,6 @@
-"""The controllers mavdq can fly, by name: one place to add the next one."""
+"""The controllers mavdq can fly, by name: one place to add the next one (its name and
+one-line description go in :mod:`.names` too, which ``--help`` reads without importing
+the controllers; a test holds the two to the same set)."""
 
 from __future__ import annotations
 
@@ -7,6 +9,7 @@ from collections.abc import Callable
 from mavdq.config.schema import ControllerConfig
 from mavdq.control.base import Controller
 from mavdq.control.decoupled import DecoupledController
+from mavdq.control.names import CONTROLLER_NAMES
 from mavdq.errors import UserError
 
 Factory = Callable[..., Controller]
@@ -27,5 +30,6 @@ def make_controller(
     try:
         factory = CONTROLLERS[name]
     except KeyError:
-        raise UserError(f"controller {name!r}: expected one of {', '.join(CONTROLLERS)}") from None
+        expected = ", ".join(CONTROLLER_NAMES)
+        raise UserError(f"controller {name!r}: expected one of {expected}") from None
     return factory(config, tilt_compensation=tilt_compensation)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from mavdq.config.loader import format_validation_error, read_yaml_mapping
+from mavdq.config.loader import format_validation_error, read_yaml_mapping, resolve_path
 from mavdq.errors import ConfigError
 from mavdq.mission.schema import Mission
 
@@ -20,5 +20,7 @@ def load_mission(path: str | Path) -> Mission:
 
 
 def mission_config_path(mission_path: str | Path, mission: Mission) -> Path:
-    """The controller config a mission names, relative to the mission file."""
-    return (Path(mission_path).parent / mission.config).resolve()
+    """The controller config a mission names, relative to the mission file; a shipped
+    config when that is not there, so a mission copied out of ``missions/`` still finds
+    its ``../configs/x650.yaml``."""
+    return resolve_path(mission.config, "configs", beside=Path(mission_path).parent)

@@ -7,11 +7,10 @@ from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from mavdq.config.loader import format_validation_error, read_yaml_mapping
+from mavdq.config.loader import format_validation_error, read_yaml_mapping, resolve_path
 from mavdq.errors import ConfigError
 
 DEFAULT_SETTINGS_PATH = Path("configs/preflight.yaml")
-_REPO_ROOT = Path(__file__).resolve().parents[3]
 
 
 class PreflightSettings(BaseModel):
@@ -41,15 +40,6 @@ class PreflightSettings(BaseModel):
 class _SettingsFile(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
     preflight: PreflightSettings
-
-
-def resolve_path(path: str | Path) -> Path:
-    """``path`` from the working directory if it exists there, else from the source tree."""
-    path = Path(path)
-    if path.is_absolute() or path.exists():
-        return path
-    in_repo = _REPO_ROOT / path
-    return in_repo if in_repo.exists() else path
 
 
 def load_preflight_settings(path: str | Path = DEFAULT_SETTINGS_PATH) -> PreflightSettings:

@@ -3,21 +3,22 @@
 from __future__ import annotations
 
 import argparse
-import asyncio
-import contextlib
 import math
-import signal
 import sys
 import time
-from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from mavdq.config.loader import read_yaml_mapping
+from mavdq.cli.common import AUTOPILOTS, add_signing_key, check_seed, stop_on_signals
 from mavdq.errors import UserError
-from mavdq.sim.autopilot import DEFAULT_PLANT_CONFIG_PATH, FLAVOURS, SigningSetup, build_autopilot
-from mavdq.sim.autopilot.config import DEFAULT_CONFIG_PATH
-from mavdq.sim.transport import DEFAULT_URLS, SimServer, parse_endpoint
 
+if TYPE_CHECKING:
+    from mavdq.sim.server import SimServer
+
+PLANT_CONFIG = "configs/mock-x650.yaml"
+"""the plant's default, as mavdq.sim.autopilot.DEFAULT_PLANT_CONFIG_PATH (a test holds them
+equal): named here so --help does not import the simulator"""
+AUTOPILOT_CONFIG = "configs/mock-autopilot.yaml"
+"""as mavdq.sim.autopilot.config.DEFAULT_CONFIG_PATH"""
 _NAMES = {"px4": "PX4", "ardupilot": "ArduPilot Copter"}
 
 
@@ -30,7 +31,7 @@ def register(subparsers: Any) -> None:
             "PX4 SITL does; ArduPilot listens on tcp 127.0.0.1:5760 as its SITL does."
         ),
     )
-    parser.add_argument("--autopilot", choices=FLAVOURS, default="px4")
+    parser.add_argument("--autopilot", choices=AUTOPILOTS, default="px4")
     parser.add_argument(
         "--listen",
         metavar="URL",
@@ -41,15 +42,15 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--scenario", default="default", help="scenario name in the plant config")
     parser.add_argument(
         "--config",
-        default=str(DEFAULT_PLANT_CONFIG_PATH),
+        default=PLANT_CONFIG,
         metavar="FILE",
-        help=f"plant and scenarios (default {DEFAULT_PLANT_CONFIG_PATH})",
+        help=f"plant and scenarios, a file or a shipped name (default {PLANT_CONFIG})",
     )
     parser.add_argument(
         "--autopilot-config",
-        default=str(DEFAULT_CONFIG_PATH),
+        default=AUTOPILOT_CONFIG,
         metavar="FILE",
-        help=f"autopilot behaviour, streams, parameters (default {DEFAULT_CONFIG_PATH})",
+        help=f"autopilot behaviour, streams, parameters (default {AUTOPILOT_CONFIG})",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of disturbances and noise")
     parser.add_argument(
@@ -62,26 +63,31 @@ def register(subparsers: Any) -> None:
         metavar="N",
         help="local UDP port for udpout (default: ephemeral)",
     )
-    parser.add_argument(
-        "--signing-key",
-        type=Path,
-        metavar="FILE",
+    add_signing_key(
+        parser,
         help="MAVLink 2 signing: sign everything, reject unsigned or wrongly signed input; "
         "FILE holds 32 raw bytes, 64 hex digits or a passphrase (SHA-256, as MAVProxy)",
     )
-    parser.set_defaults(handler=run_sim)
+    parser.set_defaults(handler=run)
 
 
-def run_sim(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
     """Exit code 0 after Ctrl-C or SIGTERM; UserError for bad input."""
+    import asyncio
+
+    from mavdq.config.loader import read_yaml_mapping, resolve_path
+    from mavdq.sim.autopilot import SigningSetup, build_autopilot
+    from mavdq.sim.server import DEFAULT_URLS, SimServer, parse_listen_address
+
     if not (args.speed > 0.0 and math.isfinite(args.speed)):
         raise UserError(f"--speed {args.speed}: expected a positive factor (1 = real time)")
     if not 0 <= args.local_port <= 65535:
         raise UserError(f"--local-port {args.local_port}: expected 0..65535")
-    if args.seed < 0:
-        raise UserError(f"--seed {args.seed}: expected a whole number >= 0")
-    read_yaml_mapping(args.config)  # missing, binary or broken files: one line each
-    endpoint = parse_endpoint(args.listen or DEFAULT_URLS[args.autopilot])
+    check_seed(args.seed)
+    plant_config = resolve_path(args.config)
+    autopilot_config = resolve_path(args.autopilot_config)
+    read_yaml_mapping(plant_config)  # missing, binary or broken files: one line each
+    endpoint = parse_listen_address(args.listen or DEFAULT_URLS[args.autopilot])
     signing = None
     if args.signing_key is not None:
         from mavdq.link.signing import load_secret, signing_timestamp
@@ -95,8 +101,8 @@ def run_sim(args: argparse.Namespace) -> int:
         args.autopilot,
         scenario=args.scenario,
         seed=args.seed,
-        plant_config=args.config,
-        autopilot_config=args.autopilot_config,
+        plant_config=plant_config,
+        autopilot_config=autopilot_config,
         signing=signing,
     )
     server = SimServer(autopilot, endpoint, speed=args.speed, local_port=args.local_port)
@@ -104,11 +110,9 @@ def run_sim(args: argparse.Namespace) -> int:
 
 
 async def _serve(server: SimServer, args: argparse.Namespace) -> int:
-    stop = asyncio.Event()
-    loop = asyncio.get_running_loop()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        with contextlib.suppress(NotImplementedError, RuntimeError):
-            loop.add_signal_handler(sig, stop.set)
+    import asyncio
+
+    stop = stop_on_signals()
     await server.start()
     speed = "" if args.speed == 1.0 else f", {args.speed:g}x real time"
     if args.signing_key is not None:

@@ -6,28 +6,21 @@ Exit codes: 0 every check is go, 1 at least one no-go, 2 bad input or could not 
 from __future__ import annotations
 
 import argparse
-import asyncio
-import json
 import math
-from datetime import datetime
-from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from mavdq.config import ControllerConfig, load_controller_config
+from mavdq.cli.common import ConsoleUi, add_link_options, check_sysid, table_console
 from mavdq.errors import UserError
-from mavdq.link import connect, parse_connection, profile_for
-from mavdq.link.codec import MavlinkCodec, SigningKey
-from mavdq.link.connection import ConnectionSpec
-from mavdq.link.profiles import PROFILES
-from mavdq.link.signing import SIGNING_KEY_HELP, load_secret
-from mavdq.preflight import CheckResult, PreflightSettings, all_go, run_checks
-from mavdq.preflight.settings import (
-    DEFAULT_SETTINGS_PATH,
-    load_preflight_settings,
-    resolve_path,
-)
+
+if TYPE_CHECKING:
+    from mavdq.config import ControllerConfig
+    from mavdq.link.codec import SigningKey
+    from mavdq.link.connection import ConnectionSpec
+    from mavdq.preflight import CheckResult, PreflightSettings
 
 DEFAULT_CONFIG = "configs/x650.yaml"
+SETTINGS = "configs/preflight.yaml"
+"""as mavdq.preflight.settings.DEFAULT_SETTINGS_PATH (a test holds them equal)"""
 
 
 def register(subparsers: Any) -> None:
@@ -39,31 +32,19 @@ def register(subparsers: Any) -> None:
         "telemetry rates at the config's loop rate. Prints a go / no-go table with the fix "
         "for each no-go. Exit 0 all go, 1 any no-go, 2 bad input or no connection.",
     )
-    parser.add_argument(
-        "--connect",
-        required=True,
-        metavar="URL",
-        help="udpin:0.0.0.0:14540 (PX4 SITL), tcp:127.0.0.1:5760 (ArduPilot SITL), "
-        "/dev/ttyUSB0 (with --baud)",
-    )
-    parser.add_argument("--baud", type=int, help="serial baud rate, e.g. 921600")
+    add_link_options(parser, verb="check", builtin_mock=False)
     parser.add_argument(
         "--config",
         default=DEFAULT_CONFIG,
-        help=f"controller config: loop rate, failsafe and link timeouts (default {DEFAULT_CONFIG})",
+        help="controller config, a file or a shipped name: loop rate, failsafe and link "
+        f"timeouts (default {DEFAULT_CONFIG})",
     )
     parser.add_argument(
         "--preflight-config",
-        default=str(DEFAULT_SETTINGS_PATH),
+        default=SETTINGS,
         metavar="FILE",
-        help=f"what 'go' means: windows, thresholds (default {DEFAULT_SETTINGS_PATH})",
+        help=f"what 'go' means: windows, thresholds (default {SETTINGS})",
     )
-    parser.add_argument(
-        "--autopilot",
-        choices=tuple(PROFILES),
-        help="force the autopilot profile (default: from HEARTBEAT)",
-    )
-    parser.add_argument("--sysid", type=int, help="check this system id (default: first heard)")
     parser.add_argument(
         "--wait",
         type=float,
@@ -78,7 +59,6 @@ def register(subparsers: Any) -> None:
         metavar="S",
         help="measure telemetry rates over S seconds (default: measure_s of the preflight config)",
     )
-    parser.add_argument("--signing-key", type=Path, metavar="FILE", help=SIGNING_KEY_HELP)
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
     parser.set_defaults(handler=run)
 
@@ -92,12 +72,21 @@ def _seconds(option: str, value: float | None, *, positive: bool) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import asyncio
+    import json
+
+    from mavdq.config import load_controller_config
+    from mavdq.config.loader import resolve_path
+    from mavdq.link import parse_connection
+    from mavdq.link.codec import SigningKey
+    from mavdq.link.signing import load_secret
+    from mavdq.preflight import all_go, load_preflight_settings
+
     _seconds("--wait", args.wait, positive=False)
     _seconds("--measure", args.measure, positive=True)
-    if args.sysid is not None and not 1 <= args.sysid <= 255:
-        raise UserError(f"--sysid {args.sysid}: expected a MAVLink system id 1..255")
+    check_sysid(args.sysid)
     config = load_controller_config(resolve_path(args.config))
-    settings = load_preflight_settings(args.preflight_config)
+    settings = load_preflight_settings(resolve_path(args.preflight_config))
     spec = parse_connection(args.connect, args.baud)
     signing = SigningKey(load_secret(args.signing_key)) if args.signing_key is not None else None
     results, summary = asyncio.run(_check(args, config, settings, spec, signing))
@@ -117,7 +106,11 @@ async def _check(
     spec: ConnectionSpec,
     signing: SigningKey | None,
 ) -> tuple[list[CheckResult], dict[str, Any]]:
-    status = _Status(quiet=args.json)
+    from mavdq.link import connect, profile_for
+    from mavdq.link.codec import MavlinkCodec
+    from mavdq.preflight import run_checks
+
+    status = ConsoleUi(quiet=args.json).status  # JSON mode: no progress lines
     status(f"connecting to {args.connect}")
     endpoint = await connect(
         args.connect,
@@ -153,30 +146,10 @@ async def _check(
     return results, summary
 
 
-class _Status:
-    """Progress lines on stderr, each shown once (JSON mode: none)."""
-
-    def __init__(self, quiet: bool) -> None:
-        from rich.console import Console
-
-        self._console = Console(stderr=True)
-        self._quiet = quiet
-        self._last = ""
-
-    def __call__(self, text: str) -> None:
-        if self._quiet or text == self._last:
-            return
-        self._last = text
-        self._console.print(f"[dim]{datetime.now():%H:%M:%S}[/dim] {text}", highlight=False)
-
-
 def _print_table(url: str, results: list[CheckResult]) -> None:
-    from rich.console import Console
     from rich.table import Table
 
-    console = Console()
-    if console.width < 140:
-        console = Console(width=140)
+    console = table_console()
     table = Table(title=f"mavdq preflight: {url}", show_lines=True)
     table.add_column("check", no_wrap=True)
     table.add_column("", no_wrap=True)

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from mavdq.analysis import ChannelAnalysis, analyse
-from mavdq.config import load_controller_config
+from mavdq.cli.common import table_console
+
+if TYPE_CHECKING:
+    from mavdq.analysis import ChannelAnalysis
 
 
 def register(subparsers: Any) -> None:
@@ -20,7 +21,9 @@ def register(subparsers: Any) -> None:
         "spectral radius of the loop discretised at the config's rate, and the input delay "
         "the loop with its compensator tolerates (Padé).",
     )
-    parser.add_argument("config", help="controller config, e.g. configs/x650.yaml")
+    parser.add_argument(
+        "config", help="controller config, e.g. configs/x650.yaml, or a shipped name: x650"
+    )
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
     parser.set_defaults(handler=run)
 
@@ -32,12 +35,9 @@ def _pole_text(pole: complex) -> str:
 
 
 def _print_table(config_path: str, rate_hz: float, results: dict[str, ChannelAnalysis]) -> None:
-    from rich.console import Console
     from rich.table import Table
 
-    console = Console()
-    if console.width < 140:
-        console = Console(width=140)
+    console = table_console()
     table = Table(title=f"{config_path} at {rate_hz:g} Hz")
     for column in (
         "channel",
@@ -49,6 +49,7 @@ def _print_table(config_path: str, rate_hz: float, results: dict[str, ChannelAna
         "γ (Thm 1)",
         "γ e_1",
         "ρ discrete",
+        "delay margin",
     ):
         table.add_column(column, justify="right" if column != "poles of A_iH (rad/s)" else "left")
     for ch, res in results.items():
@@ -71,7 +72,13 @@ def _print_table(config_path: str, rate_hz: float, results: dict[str, ChannelAna
 
 
 def run(args: argparse.Namespace) -> int:
-    config = load_controller_config(args.config)
+    import json
+
+    from mavdq.analysis import analyse
+    from mavdq.config import load_controller_config
+    from mavdq.config.loader import resolve_path
+
+    config = load_controller_config(resolve_path(args.config))
     results = analyse(config)
     if args.json:
         print(json.dumps({"channels": {ch: res.to_json() for ch, res in results.items()}}))

@@ -13,25 +13,18 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import time
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from mavdq.config import load_controller_config
-from mavdq.config.schema import ControllerConfig
-from mavdq.control.registry import CONTROLLERS
+from mavdq.cli.common import ConsoleUi, add_link_options, check_seed, check_sysid
+from mavdq.control.names import CONTROLLER_NAMES, DEFAULT_CONTROLLER
 from mavdq.errors import UserError
-from mavdq.link.codec import SigningKey
-from mavdq.link.connection import ConnectionSpec, SerialSpec, parse_connection
-from mavdq.link.signing import SIGNING_KEY_HELP
-from mavdq.mission import load_mission
-from mavdq.mission.loader import mission_config_path
-from mavdq.service.flight import FlightOutcome, FlightPlan
-from mavdq.service.runner import LinkChoice, fly, write_report
 
-AUTOPILOTS = ("px4", "ardupilot")
-
+if TYPE_CHECKING:
+    from mavdq.config.schema import ControllerConfig
+    from mavdq.link.connection import ConnectionSpec
+    from mavdq.service.flight import FlightOutcome
 
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
@@ -40,24 +33,15 @@ def register(subparsers: Any) -> None:
         description="Fly a mission with the decoupled robust controller. Without --connect "
         "it flies the built-in mock autopilot in lockstep, faster than real time.",
     )
-    parser.add_argument("mission", help="mission file, e.g. missions/hover.yaml")
-    parser.add_argument("--config", help="controller config (default: the one the mission names)")
     parser.add_argument(
-        "--connect",
-        metavar="URL",
-        help="udpin:0.0.0.0:14540 (PX4 SITL), tcp:127.0.0.1:5760 (ArduPilot SITL), "
-        "/dev/ttyUSB0 (with --baud); default: the built-in mock",
-    )
-    parser.add_argument("--baud", type=int, help="serial baud rate, e.g. 921600")
-    parser.add_argument(
-        "--sysid", type=int, help="fly this system id (default: first autopilot heard)"
+        "mission", help="mission file, e.g. missions/hover.yaml, or a shipped mission's name: hover"
     )
     parser.add_argument(
-        "--autopilot",
-        choices=AUTOPILOTS,
-        help="force the autopilot profile (default: from HEARTBEAT); with the built-in mock, "
-        "its flavour (default px4)",
+        "--config",
+        help="controller config file or shipped name, e.g. x650 (default: the one the mission "
+        "names)",
     )
+    add_link_options(parser, verb="fly", builtin_mock=True)
     parser.add_argument(
         "--arm", action="store_true", help="allow arming a vehicle that is not the built-in mock"
     )
@@ -87,9 +71,12 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress line, only the summary")
     parser.add_argument(
         "--controller",
-        choices=sorted(CONTROLLERS),
-        default="paper",
-        help="paper: nominal feedback + robust compensator (default); nominal: u_N alone",
+        choices=sorted(CONTROLLER_NAMES),
+        default=DEFAULT_CONTROLLER,
+        help="; ".join(
+            f"{name}: {what}" + (" (default)" if name == DEFAULT_CONTROLLER else "")
+            for name, what in CONTROLLER_NAMES.items()
+        ),
     )
     parser.add_argument(
         "--backend",
@@ -104,43 +91,7 @@ def register(subparsers: Any) -> None:
         help="after a link loss, re-enter offboard when the link returns, if the vehicle is "
         "still armed, airborne and in the mode the loss left it in (default: end the flight)",
     )
-    parser.add_argument("--signing-key", type=Path, metavar="FILE", help=SIGNING_KEY_HELP)
     parser.set_defaults(handler=run)
-
-
-class ConsoleUi:
-    """Status lines, a live progress line on a terminal, and nothing more."""
-
-    def __init__(self, quiet: bool) -> None:
-        from rich.console import Console
-
-        self.console = Console(stderr=True)
-        self.quiet = quiet
-        self._last_draw = 0.0
-        self._live = self.console.is_terminal and not quiet
-
-    def status(self, text: str) -> None:
-        if not self.quiet:
-            self.console.print(f"[dim]{datetime.now():%H:%M:%S}[/dim] {text}", highlight=False)
-
-    def progress(self, mission_t: float, duration: float, phase: str, errors: tuple) -> None:
-        if not self._live:
-            return
-        now = time.monotonic()
-        if now - self._last_draw < 0.1:
-            return
-        self._last_draw = now
-        ex, ey, ez, eyaw = errors
-        line = (
-            f"  {phase:<14} {mission_t:6.1f}/{duration:.0f} s   "
-            f"e_x {ex:+.3f} m  e_y {ey:+.3f} m  e_z {ez:+.3f} m  e_ψ {eyaw:+.2f}°"
-        )
-        self.console.file.write("\r" + line[: self.console.width - 1])
-        self.console.file.flush()
-
-    def end_progress(self) -> None:
-        if self._live:
-            self.console.file.write("\n")
 
 
 def _summary(outcome: FlightOutcome, criteria: Any) -> None:
@@ -192,6 +143,8 @@ def _serial_budget(
     """On a serial link, say what the loop needs of it; refuse before connecting when the
     baud rate cannot carry it: the no-go ``mavdq preflight`` reports for the same link,
     counting the signature bytes too when signing."""
+    from mavdq.link.connection import SerialSpec
+
     if not isinstance(spec, SerialSpec):
         return
     from mavdq.preflight import load_preflight_settings
@@ -214,14 +167,11 @@ def _serial_budget(
 
 
 def _check_options(args: argparse.Namespace) -> None:
-    """Option mistakes argparse cannot see, each one line (issue 5: bad arguments)."""
-    if args.sysid is not None:
-        if not 1 <= args.sysid <= 255:
-            raise UserError(f"--sysid {args.sysid}: expected a MAVLink system id 1..255")
-        if args.connect is None:
-            raise UserError("--sysid needs --connect (the built-in mock is system 1)")
-    if args.seed < 0:
-        raise UserError(f"--seed {args.seed}: expected a whole number >= 0")
+    """Option mistakes argparse cannot see, each one line."""
+    check_sysid(args.sysid)
+    if args.sysid is not None and args.connect is None:
+        raise UserError("--sysid needs --connect (the built-in mock is system 1)")
+    check_seed(args.seed)
 
 
 def _creatable(option: str, path: Path) -> None:
@@ -245,16 +195,28 @@ def _check_outputs(log_dir: Path, report: Path | None) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from mavdq.config import load_controller_config
+    from mavdq.config.loader import resolve_path
+    from mavdq.link.codec import SigningKey
+    from mavdq.link.connection import parse_connection
+    from mavdq.mission import load_mission
+    from mavdq.mission.loader import mission_config_path
+    from mavdq.service.flight import FlightPlan
+    from mavdq.service.runner import LinkChoice, check_link, fly, write_report
+
     _check_options(args)
-    mission = load_mission(args.mission)
-    config_path = Path(args.config) if args.config else mission_config_path(args.mission, mission)
+    mission_path = resolve_path(args.mission, kind="missions")
+    mission = load_mission(mission_path)
+    config_path = (
+        resolve_path(args.config, kind="configs")
+        if args.config
+        else mission_config_path(mission_path, mission)
+    )
     config = load_controller_config(config_path)
     if args.connect is None and args.baud is not None:
         raise UserError("--baud needs --connect with a serial device")
     if args.connect is not None and args.realtime:
         raise UserError("--realtime is for the built-in mock; a real link is always real time")
-    if args.backend == "mavsdk" and (args.resume or args.signing_key is not None):
-        raise UserError("--resume and --signing-key need the pymavlink backend")
     signing = None
     if args.signing_key is not None:
         from mavdq.link.signing import load_secret
@@ -270,7 +232,7 @@ def run(args: argparse.Namespace) -> int:
     _check_outputs(log_dir, args.report)
     plan = FlightPlan(
         mission=mission,
-        mission_path=str(args.mission),
+        mission_path=str(mission_path),
         config=config,
         config_path=str(config_path),
         log_dir=log_dir,
@@ -291,16 +253,13 @@ def run(args: argparse.Namespace) -> int:
         mock_seed=args.seed,
         realtime=args.realtime,
         signing=signing,
+        backend=args.backend,
     )
-    fly_on = fly
-    if args.backend == "mavsdk":
-        from mavdq.service.mavsdk_backend import fly_mavsdk
-
-        fly_on = fly_mavsdk
+    check_link(plan, link)  # before the serial budget: a backend refusal names the option
     ui = ConsoleUi(args.quiet)
     _serial_budget(plan.connection, config, signing is not None, ui)
     try:
-        outcome = fly_on(plan, link, ui)
+        outcome = fly(plan, link, ui)
     finally:
         ui.end_progress()
     try:

@@ -1,0 +1,58 @@
+"""The ``mavdq`` command line: one sub-command per module of this package.
+
+Building the parser imports only these modules, which import nothing heavy (numpy,
+scipy, pydantic, pymavlink, rich): their handlers do, so ``mavdq --help`` starts in a
+few tens of milliseconds. A command module that fails to import fails ``mavdq`` itself.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+from collections.abc import Sequence
+from typing import Any, NoReturn
+
+from mavdq.cli.common import run_handler
+
+COMMANDS = ("fly", "preflight", "analyze", "sim", "relay")
+"""Each is ``mavdq.cli.<name>`` with ``register(subparsers)``, which adds the sub-command
+with ``set_defaults(handler=run)``; a handler returns the process exit code."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a mistake is one line naming it (no usage block), exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+class _Version(argparse.Action):
+    """``--version``: read from the installed metadata only when asked (it costs an import
+    of importlib.metadata that --help need not pay)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest, nargs=0, help="print mavdq's version and exit")
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: Any) -> NoReturn:
+        from importlib.metadata import version
+
+        print(f"mavdq {version('mavdq')}")  # on stdout, as argparse's own version action
+        parser.exit(0)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    # Sub-command parsers are made by the same class (argparse's parser_class default).
+    parser = _Parser(
+        prog="mavdq",
+        description="MAVLink offboard flight controller (decoupled robust control of a quadrotor).",
+    )
+    parser.add_argument("--version", action=_Version)
+    subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in COMMANDS:
+        importlib.import_module(f"mavdq.cli.{name}").register(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return run_handler(args.handler, args)

@@ -1,0 +1,157 @@
+"""What the ``mavdq`` sub-commands share: the link options, the console, the error printer.
+
+Imported while ``mavdq --help`` builds its parser, so nothing heavy at module level:
+rich, asyncio and the link layer are imported by the functions that use them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Callable
+from datetime import datetime
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from mavdq.errors import UserError
+
+if TYPE_CHECKING:
+    import asyncio
+
+    from rich.console import Console
+
+Handler = Callable[[argparse.Namespace], int]
+"""a sub-command's ``run``: the parsed options in, the process exit code out"""
+
+AUTOPILOTS = ("px4", "ardupilot")
+"""``--autopilot`` choices: the link profiles (mavdq.link.profiles.PROFILES) and the mock's
+flavours (mavdq.sim.autopilot.FLAVOURS), named here so --help needs neither; a test holds
+the three equal."""
+
+CONNECT_EXAMPLES = (
+    "udpin:0.0.0.0:14540 (PX4 SITL), tcp:127.0.0.1:5760 (ArduPilot SITL), "
+    "/dev/ttyUSB0 (with --baud)"
+)
+SIGNING_KEY_HELP = (
+    "MAVLink 2 signing: sign what mavdq sends, reject unsigned or wrongly signed messages; "
+    "FILE holds 32 raw bytes, 64 hex digits or a passphrase (hashed with SHA-256 as "
+    "MAVProxy's 'signing setup' does)"
+)
+
+
+def add_signing_key(parser: Any, help: str = SIGNING_KEY_HELP) -> None:
+    parser.add_argument("--signing-key", type=Path, metavar="FILE", help=help)
+
+
+def add_link_options(parser: argparse.ArgumentParser, *, verb: str, builtin_mock: bool) -> None:
+    """``--connect --baud --sysid --autopilot --signing-key``, one wording for every client
+    command. ``builtin_mock``: no ``--connect`` means the built-in mock (``fly``); without
+    it ``--connect`` is required (``preflight``)."""
+    group = parser.add_argument_group("link to the autopilot")
+    group.add_argument(
+        "--connect",
+        required=not builtin_mock,
+        metavar="URL",
+        help=CONNECT_EXAMPLES + ("; default: the built-in mock" if builtin_mock else ""),
+    )
+    group.add_argument("--baud", type=int, help="serial baud rate, e.g. 921600")
+    group.add_argument(
+        "--sysid", type=int, help=f"{verb} this system id (default: first autopilot heard)"
+    )
+    mock = "; with the built-in mock, its flavour (default px4)" if builtin_mock else ""
+    group.add_argument(
+        "--autopilot",
+        choices=AUTOPILOTS,
+        help=f"force the autopilot profile (default: from HEARTBEAT){mock}",
+    )
+    add_signing_key(group)
+
+
+def check_sysid(sysid: int | None) -> None:
+    if sysid is not None and not 1 <= sysid <= 255:
+        raise UserError(f"--sysid {sysid}: expected a MAVLink system id 1..255")
+
+
+def check_seed(seed: int) -> None:
+    if seed < 0:
+        raise UserError(f"--seed {seed}: expected a whole number >= 0")
+
+
+def run_handler(handler: Handler, args: argparse.Namespace) -> int:
+    """The one error printer: a :class:`UserError` is ``mavdq: error: ...`` and exit 2,
+    Ctrl-C is exit 130; anything else is a bug and keeps its traceback."""
+    try:
+        return int(handler(args))
+    except UserError as exc:
+        print(f"mavdq: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("mavdq: interrupted", file=sys.stderr)
+        return 130
+
+
+def stop_on_signals() -> asyncio.Event:
+    """An event that SIGINT and SIGTERM set, so a server (``sim``, ``relay``) stops
+    cleanly, exit 0, either way. Call it on the running event loop."""
+    import asyncio
+    import contextlib
+    import signal
+
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(NotImplementedError, RuntimeError):
+            loop.add_signal_handler(sig, stop.set)
+    return stop
+
+
+# --- the console ---------------------------------------------------------------------------
+
+
+def table_console() -> Console:
+    """stdout, at least 140 columns wide: the go / no-go and analysis tables stay readable
+    when piped."""
+    from rich.console import Console
+
+    console = Console()
+    return console if console.width >= 140 else Console(width=140)
+
+
+class ConsoleUi:
+    """Status lines on stderr (a line equal to the one before is not repeated), a live
+    progress line on a terminal, and nothing more. ``quiet``: no status, no progress."""
+
+    def __init__(self, quiet: bool) -> None:
+        from rich.console import Console
+
+        self.console = Console(stderr=True)
+        self.quiet = quiet
+        self._last_status = ""
+        self._last_draw = 0.0
+        self._live = self.console.is_terminal and not quiet
+
+    def status(self, text: str) -> None:
+        if self.quiet or text == self._last_status:
+            return
+        self._last_status = text
+        self.console.print(f"[dim]{datetime.now():%H:%M:%S}[/dim] {text}", highlight=False)
+
+    def progress(self, mission_t: float, duration: float, phase: str, errors: tuple) -> None:
+        if not self._live:
+            return
+        now = time.monotonic()
+        if now - self._last_draw < 0.1:
+            return
+        self._last_draw = now
+        ex, ey, ez, eyaw = errors
+        line = (
+            f"  {phase:<14} {mission_t:6.1f}/{duration:.0f} s   "
+            f"e_x {ex:+.3f} m  e_y {ey:+.3f} m  e_z {ez:+.3f} m  e_ψ {eyaw:+.2f}°"
+        )
+        self.console.file.write("\r" + line[: self.console.width - 1])
+        self.console.file.flush()
+
+    def end_progress(self) -> None:
+        if self._live:
+            self.console.file.write("\n")
