@@ -69,14 +69,6 @@ def secret_from_bytes(data: bytes, source: str) -> bytes:
     return passphrase_to_secret(text)
 
 
-SIGNING_KEY_HELP = (
-    "MAVLink 2 signing: sign what mavdq sends, reject unsigned or wrongly signed messages; "
-    "FILE holds 32 raw bytes, 64 hex digits or a passphrase (hashed with SHA-256 as "
-    "MAVProxy's 'signing setup' does)"
-)
-"""``--signing-key`` of the client commands (``fly``, ``preflight``): one wording."""
-
-
 def load_secret(path: str | Path) -> bytes:
     """Read ``--signing-key FILE``; a missing or unreadable file is a one-line UserError."""
     try:

@@ -3,8 +3,8 @@
 :class:`~mavdq.sim.physics.plant.Plant` runs its pipeline (rate loop, allocator, motor
 lag, rotor forces, disturbances, rigid body: the plant module's docstring) here, with
 every coefficient and state variable in a local, because a call per stage and a tuple
-per step cost more than the arithmetic (issue 3: the lockstep mock runs >= 100x real
-time). The stages are the reference implementations' (``RateController.update``,
+per step cost more than the arithmetic (benchmarks/bench_sim.py: the lockstep mock runs
+>= 100x real time). The stages are the reference implementations' (``RateController.update``,
 ``Allocator.allocate``, ``MotorLag.step``, ``RotorForces.wrench``, ``step_body``)
 inlined with the same operations in the same order, so the trajectory is bit for bit
 theirs (tests/sim/test_physics_fused.py steps both and compares).
