@@ -61,6 +61,10 @@ geofence:                       # relative to the take-off point; a mission may 
   height_max_m: 20.0
   margin_m: 1.0                 # the reference stays this far inside
   land_after_s: 3.0             # the mission pushing out this long -> land
+fence_brake:                    # the geofence's brake; its lag and decelerations come from the
+                                # channels' A_H and the limits above (mavdq.service.geofence)
+  response_delay_s: 0.025       # the in-process torque input has none; the motors' 25 ms spin-down
+                                # lag (x500 stand-in, DESIGN §7) is in no channel model
 flight:
   estimate_timeout_s: 60.0      # ArduPilot SITL takes ~40 s after boot, PX4 SIH ~3 s
   liftoff_height_m: 0.08
@@ -74,8 +78,11 @@ link:
   mode_change_timeout_s: 3.0
   setpoint_stream_timeout_s: 2.0
   tlog_flush_period_s: 0.5
-  command: {timeout_s: 1.0, retries: 3, in_progress_timeout_s: 10.0}
-  params: {timeout_s: 1.0, retries: 3}
+  # A request is sent again every timeout_s until its answer comes (COMMAND_ACK; for
+  # MAV_CMD_REQUEST_MESSAGE the message itself; PARAM_VALUE), at most retries times more:
+  # short and many, so a lossy radio link loses time, not the request (4 s in all).
+  command: {timeout_s: 0.25, retries: 15, in_progress_timeout_s: 10.0}
+  params: {timeout_s: 0.25, retries: 15}
   # COM_OF_LOSS_T accepted range: PX4 default 1.0 s (commander_params.c)
   px4: {offboard_loss_timeout_min_s: 0.2, offboard_loss_timeout_max_s: 2.0}
   # GUID_TIMEOUT accepted range: ArduPilot default 3 s (ArduCopter/Parameters.cpp), too

@@ -287,6 +287,17 @@ Geofence = Annotated[CylinderFence | BoxFence, Field(discriminator="shape")]
 """Where the vehicle may fly, relative to its take-off point (a mission may override it)."""
 
 
+class FenceBrake(StrictModel):
+    """What the geofence's brake needs beyond the channels' models, gains and limits
+    (:func:`mavdq.service.geofence.fence_brake` derives the rest)."""
+
+    response_delay_s: NonNegativeFloat = Field(
+        description="s from a setpoint leaving mavdq to the autopilot acting on it (link and "
+        "autopilot transport, in no channel model): the vehicle runs on at full speed "
+        "that long"
+    )
+
+
 class FlightSettings(StrictModel):
     """How ``mavdq fly`` walks a flight through its stages."""
 
@@ -315,6 +326,7 @@ class _ControllerConfigBase(StrictModel):
     failsafe: Failsafe
     samples: SampleLimits
     geofence: Geofence
+    fence_brake: FenceBrake
     flight: FlightSettings
     link: LinkSettings
 
