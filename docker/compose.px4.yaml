@@ -22,9 +22,9 @@ services:
     environment:
       # COM_OF_LOSS_T 1.0 s: offboard fails over after 1 s without setpoints (PX4 default;
       #   mavdq accepts 0.2..2 s, configs/x650.yaml link.px4).
-      # COM_RCL_EXCEPT 4: bit 2, RC loss ignored in OFFBOARD (SITL has no RC at all;
-      #   PX4 src/modules/commander/commander_params.yaml).
-      PX4_MAVDQ_PARAMS: "COM_OF_LOSS_T=1.0 COM_RCL_EXCEPT=4"
+      # COM_RCL_EXCEPT stays as PX4 ships it (0): SITL has no RC, and PX4 ignores manual
+      #   control that was already absent at arming (commander/failsafe/failsafe.cpp).
+      PX4_MAVDQ_PARAMS: "COM_OF_LOSS_T=1.0"
       PX4_PARAM_WAIT_S: "300"
     volumes:
       - ./px4/start-with-params.sh:/mavdq/start-with-params.sh:ro

@@ -21,6 +21,10 @@ __all__ = ["fly", "free_port", "start_sim", "stop", "write_short_hover"]
 REPO = Path(__file__).resolve().parent.parent
 X650 = REPO / "configs" / "x650.yaml"
 MOCK_AUTOPILOT = REPO / "configs" / "mock-autopilot.yaml"
+# The flights over sockets fly with a telemetry timeout of 0.5 s, not the shipped 0.2 s:
+# on a loaded 2-core machine ATTITUDE gaps past 0.2 s were seen, and the failsafe fired in
+# flights that test something else (safety/link_harness.py says the same).
+WALL_CLOCK_TELEMETRY_TIMEOUT_S = 0.5
 # The mock's boot delay and PX4's disarm-after-landing delay, shortened so tests are short.
 ESTIMATOR_READY_S = 1.0
 DISARM_LAND_S = 0.5
@@ -40,11 +44,16 @@ def start_sim(tmp_path: Path, autopilot: str, listen: str, *extra: str) -> subpr
 
 
 def write_short_hover(tmp_path: Path) -> Path:
-    """Take-off to 0.6 m over 2 s, hover 6 s: the shortest flight that settles."""
+    """Take-off to 0.6 m over 2 s, hover 6 s: the shortest flight that settles, on
+    configs/x650.yaml with the wall-clock telemetry timeout."""
+    config = yaml.safe_load(X650.read_text())
+    config["failsafe"]["telemetry_timeout_s"] = WALL_CLOCK_TELEMETRY_TIMEOUT_S
+    config_path = tmp_path / "x650-wall-clock.yaml"
+    config_path.write_text(yaml.safe_dump(config, sort_keys=False))
     mission = {
         "name": "hover_short",
         "description": "take-off 0.6 m over 2 s, hover 6 s",
-        "config": str(X650),
+        "config": str(config_path),
         "takeoff": {"height_m": 0.6, "duration_s": 2.0, "settle_s": 1.0},
         "phases": [
             {

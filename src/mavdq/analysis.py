@@ -71,7 +71,8 @@ class ChannelAnalysis:
 
 def closed_loop_matrix(model: ChannelModel, K: np.ndarray) -> np.ndarray:
     """``A_iH = A_i - B_i K_i`` (Eq. 7)."""
-    return model.A() - model.B() @ np.asarray(K, dtype=float).reshape(1, -1)
+    a_h: np.ndarray = model.A() - model.B() @ np.asarray(K, dtype=float).reshape(1, -1)
+    return a_h
 
 
 def robust_filter_complement(order: int, f: float) -> tuple[np.ndarray, ...]:
@@ -128,7 +129,7 @@ def _free_response(
     A: np.ndarray, x0: np.ndarray, segments: list[tuple[float, int]], block: int = 256
 ) -> tuple[np.ndarray, np.ndarray]:
     """Exact samples ``x(t_k) = e^{A t_k} x0`` on the grid, propagated a block at a time."""
-    times = [np.zeros(1)]
+    times: list[np.ndarray] = [np.zeros(1)]
     states = [x0[None, :]]
     x = x0
     t = 0.0
@@ -234,7 +235,8 @@ def _pade_delay(delay: float, order: int = 3) -> tuple[np.ndarray, ...]:
     powers = delay ** np.arange(n + 1)
     num = (coeffs * powers * (-1.0) ** np.arange(n + 1))[::-1]
     den = (coeffs * powers)[::-1]
-    return tf2ss(num / den[0], den / den[0])
+    realisation: tuple[np.ndarray, ...] = tf2ss(num / den[0], den / den[0])
+    return realisation
 
 
 def delayed_closed_loop(model: ChannelModel, K: np.ndarray, f: float, delay: float) -> np.ndarray:

@@ -96,7 +96,7 @@ def test_px4_sends_offboard_to_mavdq_and_sets_its_parameters() -> None:
     assert px4["command"] == ["127.0.0.1"]
     params = dict(p.split("=", 1) for p in px4["environment"]["PX4_MAVDQ_PARAMS"].split())
     assert float(params["COM_OF_LOSS_T"]) > 0
-    assert int(params["COM_RCL_EXCEPT"]) & 4  # bit 2: RC loss ignored in offboard
+    assert "COM_RCL_EXCEPT" not in params  # PX4's default: no RC on SITL needs nothing
     low, high = (
         yaml.safe_load((REPO / "configs/x650.yaml").read_text())["link"]["px4"][k]
         for k in ("offboard_loss_timeout_min_s", "offboard_loss_timeout_max_s")

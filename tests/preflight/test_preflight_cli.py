@@ -80,18 +80,39 @@ def test_px4_mock_json(px4_sim: Sim) -> None:
 
 
 def test_px4_parameters_mavdq_needs_are_no_go_with_their_fix(sim: Callable[..., Sim]) -> None:
-    s = sim("px4", mock_config(px4={"COM_RCL_EXCEPT": 1, "COM_OF_LOSS_T": 10.0}))
+    config = mock_config(px4={"COM_RCL_EXCEPT": 1, "COM_OF_LOSS_T": 10.0})
+    config["px4"]["rc_present"] = True  # with RC, bit 2 clear is a warning, not a no-go
+    s = sim("px4", config)
     proc = run_preflight("--connect", s.url, "--json", *MEASURE)
     assert proc.returncode == 1, proc.stdout + proc.stderr
-    checks = _by_name(_json(proc))
+    report = _json(proc)
+    checks = _by_name(report)
     rc_loss = checks["param COM_RCL_EXCEPT"]
-    assert rc_loss["fix"].startswith("param set COM_RCL_EXCEPT 5")  # keeps bit 0, adds bit 2
+    assert (rc_loss["ok"], rc_loss["verdict"]) == (True, "warn")
+    assert "param set COM_RCL_EXCEPT 5" in rc_loss["fix"]  # keeps bit 0, adds bit 2
     high = yaml.safe_load((REPO / "configs/x650.yaml").read_text())["link"]["px4"][
         "offboard_loss_timeout_max_s"
     ]
     assert checks["param COM_OF_LOSS_T"]["fix"].startswith(f"param set COM_OF_LOSS_T {high:g}")
+    assert checks["param COM_OF_LOSS_T"]["verdict"] == "no-go"
     failed = [n for n, c in checks.items() if not c["ok"]]
-    assert failed == ["param COM_OF_LOSS_T", "param COM_RCL_EXCEPT"]
+    assert failed == ["param COM_OF_LOSS_T"]
+    assert report["warnings"] == ["param COM_RCL_EXCEPT"]
+
+
+def test_a_warning_alone_exits_0_in_the_table_and_in_json(sim: Callable[..., Sim]) -> None:
+    config = mock_config()
+    config["px4"]["rc_present"] = True  # RC connected, COM_RCL_EXCEPT 0 as PX4 ships it
+    s = sim("px4", config)
+    table = run_preflight("--connect", s.url, *MEASURE)
+    assert table.returncode == 0, table.stdout + table.stderr
+    assert "WARN" in table.stdout and "NO-GO" not in table.stdout
+    assert "GO: all 7 checks pass (1 with a warning: param COM_RCL_EXCEPT)" in table.stdout
+    proc = run_preflight("--connect", s.url, "--json", *MEASURE)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    report = _json(proc)
+    assert report["go"] is True and report["warnings"] == ["param COM_RCL_EXCEPT"]
+    assert _by_name(report)["param COM_RCL_EXCEPT"]["verdict"] == "warn"
 
 
 def _set_params(url: str, values: dict[str, float]) -> None:

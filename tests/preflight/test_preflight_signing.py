@@ -6,7 +6,11 @@ import json
 from collections.abc import Callable
 from pathlib import Path
 
-from preflight_helpers import Sim, run_preflight
+import pytest
+import yaml
+from preflight_helpers import REPO, Sim, run_preflight
+
+pytestmark = pytest.mark.realtime  # `mavdq sim` and `mavdq preflight` as processes
 
 MEASURE = ("--measure", "0.5", "--wait", "10")
 
@@ -52,7 +56,15 @@ def test_a_signed_autopilot_without_the_key_names_the_cause_first(
 
     s = sim("px4", None, "--signing-key", str(_key(tmp_path)))
     config = ("--config", str(mutated_config("x650.yaml", impatient)))
-    proc = run_preflight("--connect", s.url, "--json", *config, *MEASURE)
+    # No request is heard either, so no reply ever comes (AUTOPILOT_VERSION, the
+    # estimator's flags): wait 0.5 s for each, not the shipped 4 s.
+    preflight = REPO / "configs" / "preflight.yaml"
+    settings = yaml.safe_load(preflight.read_text())
+    settings["preflight"]["reply_timeout_s"] = 0.5
+    impatient_preflight = tmp_path / "preflight.yaml"
+    impatient_preflight.write_text(yaml.safe_dump(settings))
+    quick = ("--preflight-config", str(impatient_preflight))
+    proc = run_preflight("--connect", s.url, "--json", *config, *quick, *MEASURE)
     assert proc.returncode == 1, proc.stdout + proc.stderr
     first = _report(proc)["checks"][0]
     assert (first["name"], first["ok"]) == ("MAVLink signing", False)

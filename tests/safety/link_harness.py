@@ -36,9 +36,18 @@ PX4_OFFBOARD = 6 << 16  # OFFBOARD (main mode 6, no sub mode)
 # --- files -----------------------------------------------------------------------------
 
 
+WALL_CLOCK_TELEMETRY_TIMEOUT_S = 0.5
+"""``failsafe.telemetry_timeout_s`` of the flights over sockets. The shipped 0.2 s sits just
+above the ATTITUDE gaps of a loaded machine (about 170 ms, DESIGN §7); on a 2-core CI
+machine that also runs other flights, gaps past 0.2 s were seen, and the failsafe fired in
+flights that test something else. A freeze or a cut trips 0.5 s as well."""
+
+
 def write_config(tmp_path: Path, name: str = "x650-test.yaml", **sections: dict) -> Path:
-    """configs/x650.yaml with some keys of some sections replaced."""
+    """configs/x650.yaml with the wall-clock telemetry timeout and some keys of some
+    sections replaced."""
     data = yaml.safe_load(X650.read_text())
+    data["failsafe"]["telemetry_timeout_s"] = WALL_CLOCK_TELEMETRY_TIMEOUT_S
     for section, values in sections.items():
         data[section] = {**data[section], **values}
     path = tmp_path / name
@@ -51,10 +60,12 @@ def write_hover(
     *,
     hover_s: float = 3.0,
     height_m: float = 0.6,
-    config: Path = X650,
+    config: Path | None = None,
     bounds: dict[str, float] | None = None,
 ) -> Path:
-    """Take-off to ``height_m`` over 2 s, then hover ``hover_s``: short flights."""
+    """Take-off to ``height_m`` over 2 s, then hover ``hover_s``: short flights (on
+    ``write_config``'s x650 unless ``config`` is given)."""
+    config = config or write_config(tmp_path, "x650-wall-clock.yaml")
     mission = {
         "name": "hover_short",
         "description": f"take-off {height_m:g} m over 2 s, hover {hover_s:g} s",

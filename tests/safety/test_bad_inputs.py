@@ -325,6 +325,7 @@ def test_outputs_that_cannot_be_written_are_refused_before_flying(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["not-a-folder"]  # nothing made
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize(
     "argv",
     [

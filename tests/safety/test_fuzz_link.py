@@ -12,6 +12,8 @@ limits. The transport is in memory, so the bytes reach the endpoint exactly as d
 from __future__ import annotations
 
 import asyncio
+import copy
+import functools
 import math
 import random
 import struct
@@ -37,6 +39,9 @@ REPO = Path(__file__).resolve().parents[2]
 X650 = load_controller_config(REPO / "configs/x650.yaml")
 LIMITS = X650.limits
 MAX_FRAME = 280  # MAVLink 2: 10 header + 255 payload + 2 CRC + 13 signature
+# Built once: each rig flies a copy, as new as a fresh DecoupledController(X650), without
+# paying for the discretisation in every example.
+CONTROLLER = DecoupledController(X650)
 
 
 class MemoryTransport:
@@ -96,7 +101,7 @@ class Rig:
         self.state = StateAssembler(1, X650.samples, target_component=1)
         self.sink = CheckedSink()
         self.loop = ControlLoop(
-            DecoupledController(X650),
+            copy.deepcopy(CONTROLLER),
             self.state,
             self.sink,
             telemetry_timeout_s=X650.failsafe.telemetry_timeout_s,
@@ -204,6 +209,7 @@ def _field(kind: str, length: int) -> st.SearchStrategy[Any]:
 def messages(classes: list[type]) -> st.SearchStrategy[Any]:
     """Well-formed messages of ``classes`` with every field drawn over its whole type."""
 
+    @functools.cache  # one strategy per class, built and validated once, not per draw
     def build(cls: type) -> st.SearchStrategy[Any]:
         # array_lengths follow the wire order (ordered_fieldnames), fieldtypes the XML's.
         lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))

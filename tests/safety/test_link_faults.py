@@ -120,10 +120,21 @@ def test_message_ids_of_both_mavlink_versions() -> None:
         FaultProfile(loss=1.5)
 
 
+async def _until(condition, what: str, timeout_s: float = 10.0) -> None:
+    """Wait on the running loop until ``condition()``; the timeout only guards a hang."""
+    end = asyncio.get_running_loop().time() + timeout_s
+    while not condition():
+        if asyncio.get_running_loop().time() > end:
+            raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}")
+        await asyncio.sleep(0.001)
+
+
+@pytest.mark.realtime
 async def test_the_relay_carries_both_ways_over_loopback_with_its_faults() -> None:
     relay = await FaultRelay(seed=5).start()
     loop = asyncio.get_running_loop()
     got: dict[str, list[tuple[float, bytes]]] = {"autopilot": [], "client": []}
+    up, down = relay.model.stats["up"], relay.model.stats["down"]
 
     class End(asyncio.DatagramProtocol):
         def __init__(self, name: str) -> None:
@@ -138,36 +149,112 @@ async def test_the_relay_carries_both_ways_over_loopback_with_its_faults() -> No
     client, _ = await loop.create_datagram_endpoint(
         lambda: End("client"), remote_addr=("127.0.0.1", relay.client_port)
     )
+
+    def drained() -> bool:
+        """Everything sent has reached the relay, and all it sent on has arrived."""
+        return (
+            up.received == sent["up"]
+            and down.received == sent["down"]
+            and len(got["autopilot"]) == relay.sent("up")
+            and len(got["client"]) == relay.sent("down")
+        )
+
+    sent = {"up": 0, "down": 0}
     try:
-        client.sendto(_packet(0, 0))  # the relay learns each side from its first datagram
-        await asyncio.sleep(0.02)
-        ap.sendto(_packet(0, 0))
-        await asyncio.sleep(0.02)
+        # The relay learns each side from its first datagram: the client's first one has
+        # nowhere to go yet, the autopilot's and the client's second one are carried.
         client.sendto(_packet(0, 0))
-        await asyncio.sleep(0.05)
-        assert len(got["autopilot"]) == 1 and len(got["client"]) == 1
+        sent["up"] += 1
+        await _until(lambda: up.received == 1, "the relay to hear the client")
+        ap.sendto(_packet(0, 0))
+        sent["down"] += 1
+        await _until(lambda: len(got["client"]) == 1, "the first datagram down")
+        client.sendto(_packet(0, 0))
+        sent["up"] += 1
+        await _until(lambda: len(got["autopilot"]) == 1, "the first datagram up")
+        assert relay.sent("up") == 1 and relay.sent("down") == 1 and drained()
+
         relay.set_profile(FaultProfile(loss=0.25), "down")
         relay.set_profile(FaultProfile(duplicate=1.0), "up")
+        # Paced in windows of 25 each way, each drained before the next: at most 75
+        # datagrams wait in any socket buffer, far below what loopback holds, so the kernel
+        # drops none and every count below is exact, loaded machine or not.
         for i in range(400):
             ap.sendto(_packet(ATTITUDE, i))
             client.sendto(_packet(82, i))
-            if i % 50 == 0:
-                await asyncio.sleep(0.005)
-        await asyncio.sleep(0.1)
-        down = len(got["client"]) - 1
-        assert 240 < down < 360, down  # about 25 % lost
-        assert len(got["autopilot"]) - 1 == 800  # every one doubled
+            sent["up"] += 1
+            sent["down"] += 1
+            if i % 25 == 24:
+                await _until(drained, f"window {i // 25} to drain ({up}, {down})")
+        assert up.received - 2 == 400 and up.duplicated == 400 and up.lost == 0
+        assert relay.sent("up") - 1 == 800 and len(got["autopilot"]) - 1 == 800  # all doubled
+        assert down.received - 1 == 400 and down.duplicated == 0 and down.cut == 0
+        carried = len(got["client"]) - 1
+        assert carried == 400 - down.lost == relay.sent("down") - 1
+        assert 60 < down.lost < 140, down  # about 25 % lost
+        seqs = [data[4] for _, data in got["autopilot"][1:]]
+        assert seqs == [i & 0xFF for i in range(400) for _ in (0, 1)]  # in order, each twice
+
         relay.set_profile(FaultProfile())
-        relay.cut(0.2)
+        relay.cut(1.0)  # long enough that the datagram below arrives inside it, loaded or not
         ap.sendto(_packet(ATTITUDE, 0))
-        await asyncio.sleep(0.25)
-        assert len(got["client"]) - 1 == down  # cut: gone
+        sent["down"] += 1
+        await _until(drained, "the relay to take the datagram sent into the cut")
+        assert down.cut == 1 and len(got["client"]) - 1 == carried  # cut: gone
+        await asyncio.sleep(1.0)  # the cut is over
+
         relay.freeze(0.15)
         sent_at = loop.time()
         ap.sendto(_packet(ATTITUDE, 1))
-        await asyncio.sleep(0.3)
+        sent["down"] += 1
+        await _until(lambda: len(got["client"]) - 1 == carried + 1, "the frozen datagram")
         when, data = got["client"][-1]
-        assert data[4] == 1 and when - sent_at >= 0.14  # frozen, then delivered
+        assert down.frozen == 1 and down.cut == 1  # held by the freeze, not cut...
+        assert data[4] == 1 and when - sent_at >= 0.14  # ...and delivered at its end
+    finally:
+        ap.close()
+        client.close()
+        relay.close()
+
+
+@pytest.mark.realtime
+@pytest.mark.xfail(
+    strict=True,
+    reason="FaultRelay hands a datagram that arrives after a freeze straight on, even while "
+    "the held ones are still due (their timers run after the loop's reads): a late loop "
+    "reorders them (src/mavdq/sim/faults.py)",
+)
+async def test_a_late_loop_at_the_end_of_a_freeze_still_delivers_in_arrival_order() -> None:
+    relay = await FaultRelay().start()
+    loop = asyncio.get_running_loop()
+    got: list[int] = []
+
+    class End(asyncio.DatagramProtocol):
+        def datagram_received(self, data: bytes, addr: object) -> None:
+            got.append(data[4])
+
+    ap, _ = await loop.create_datagram_endpoint(
+        asyncio.DatagramProtocol, remote_addr=("127.0.0.1", relay.autopilot_port)
+    )
+    client, _ = await loop.create_datagram_endpoint(
+        End, remote_addr=("127.0.0.1", relay.client_port)
+    )
+    down = relay.model.stats["down"]
+    try:
+        client.sendto(_packet(0, 0))  # the relay learns both sides
+        await _until(lambda: relay.model.stats["up"].received == 1, "the client's datagram")
+        ap.sendto(_packet(ATTITUDE, 0))
+        await _until(lambda: got == [0], "the first datagram down")
+        relay.freeze(0.5)
+        thaw = loop.time() + 0.5
+        for seq in range(1, 11):
+            ap.sendto(_packet(ATTITUDE, seq))
+            await _until(lambda n=seq + 1: down.received == n, f"datagram {seq} at the relay")
+        assert down.frozen == 10 and got == [0]
+        ap.sendto(_packet(ATTITUDE, 11))  # arrives during the freeze, read after it...
+        time.sleep(max(thaw - loop.time(), 0.0) + 0.05)  # ...by a loop that is late
+        await _until(lambda: len(got) == 12, "everything to be delivered")
+        assert got == list(range(12))
     finally:
         ap.close()
         client.close()
@@ -306,7 +393,13 @@ def test_link_loss_stops_commanding_and_ends_the_flight(tmp_path: Path) -> None:
     beats = [m._timestamp for m in messages if m.get_type() == "HEARTBEAT" and not from_mavdq(m)]
     setpoints = [m._timestamp for m in messages if m.get_type() == "SET_ATTITUDE_TARGET"]
     assert setpoints[-1] - beats[-1] == pytest.approx(3.0, abs=0.02)
-    assert not any(m.get_type() == "COMMAND_LONG" and m._timestamp > beats[-1] for m in messages)
+    # After the last HEARTBEAT mavdq only asked for one (MAV_CMD_REQUEST_MESSAGE), and
+    # stopped asking at the loss.
+    late = [m for m in messages if m.get_type() == "COMMAND_LONG" and m._timestamp > beats[-1]]
+    assert late and all(
+        (m.command, m.param1) == (mavlink.MAV_CMD_REQUEST_MESSAGE, HEARTBEAT) for m in late
+    )
+    assert all(m._timestamp <= setpoints[-1] for m in late)
     # The mock's own failsafe took over: PX4 left OFFBOARD for its Hold fallback.
     assert link.monitor.custom_mode == PX4_HOLD and link.monitor.armed
 
@@ -481,6 +574,7 @@ def _fly_with(
         return done, read_report(tmp_path), relay.relay
 
 
+@pytest.mark.realtime
 def test_hover_flies_through_20_percent_loss_duplication_and_reordering(tmp_path: Path) -> None:
     before: dict[str, int] = {}
 
@@ -501,6 +595,7 @@ def test_hover_flies_through_20_percent_loss_duplication_and_reordering(tmp_path
     check_logs(flight_dir(tmp_path), report)
 
 
+@pytest.mark.realtime
 def test_a_200_ms_freeze_holds_the_compensators_and_the_flight_goes_on(tmp_path: Path) -> None:
     # The timeout sits below the freeze by more than a sample period and a deadline tick
     # (10 ms + 15 ms), so the freeze trips it every time; at the shipped 0.2 s a 200 ms
@@ -516,8 +611,13 @@ def test_a_200_ms_freeze_holds_the_compensators_and_the_flight_goes_on(tmp_path:
         "stale telemetry (> 0.15 s): compensators held, levelling at hover thrust"
     ]
     assert "mission not completed" not in report["criteria_missed"]
-    assert relay.model.stats["down"].frozen > 10
-    assert report["link"]["seq_drops"] == 0  # held, then delivered: nothing lost or reordered
+    down = relay.model.stats["down"]
+    assert down.frozen > 10
+    # Held, then delivered: the relay itself lost and reordered nothing (what mavdq's own
+    # sequence counters see also depends on how fast two loaded processes drain their
+    # sockets, so they are not the measure of the freeze).
+    assert down.lost == down.cut == down.reordered == down.duplicated == 0
+    assert down.delivered == down.received
     rows, _ = check_logs(flight_dir(tmp_path), report)
     stale = [r for r in rows if r["stale"] == "1"]
     assert 1 <= len(stale) <= 20
@@ -529,6 +629,7 @@ def test_a_200_ms_freeze_holds_the_compensators_and_the_flight_goes_on(tmp_path:
     assert "landed and disarmed" in done.stderr
 
 
+@pytest.mark.realtime
 def test_a_5_s_cut_hands_the_vehicle_to_the_px4_fallback(tmp_path: Path) -> None:
     def cut(relay: FaultRelay) -> None:
         relay.cut(5.0)
@@ -542,17 +643,20 @@ def test_a_5_s_cut_hands_the_vehicle_to_the_px4_fallback(tmp_path: Path) -> None
     assert not _has(report, "landing failed")
     _, messages = check_logs(flight_dir(tmp_path), report)
     # Commanding stopped at the loss, within link_loss_s of the last sample before the
-    # cut, and nothing else was commanded: no land, no mode change.
+    # cut, and nothing else was commanded: no land, no mode change (only the late
+    # HEARTBEAT was asked for, MAV_CMD_REQUEST_MESSAGE).
     heard = [m._timestamp for m in messages if m.get_type() == "ATTITUDE"]
     sent = [m._timestamp for m in messages if m.get_type() == "SET_ATTITUDE_TARGET"]
     assert 2.0 < sent[-1] - heard[-1] < 3.3, sent[-1] - heard[-1]
-    assert not any(m.get_type() == "COMMAND_LONG" and m._timestamp > heard[-1] for m in messages)
+    late = [m for m in messages if m.get_type() == "COMMAND_LONG" and m._timestamp > heard[-1]]
+    assert all((m.command, m.param1) == (mavlink.MAV_CMD_REQUEST_MESSAGE, HEARTBEAT) for m in late)
     assert mavlink.MAV_CMD_NAV_LAND not in relay.monitor.commands
     time.sleep(0.3)  # the cut is over by now (mavdq ends 2-3 s into it)
     wait_for(lambda: relay.monitor.custom_mode == PX4_HOLD, 5.0, "PX4's Hold fallback")
     assert relay.monitor.armed  # holding in the air: the autopilot's failsafe has it
 
 
+@pytest.mark.realtime
 def test_an_autopilot_reboot_mid_flight_ends_the_flight_without_a_crash(tmp_path: Path) -> None:
     def reboot(relay: FaultRelay) -> None:
         relay.inject("up", command_long(mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, *WATCHDOG_RESET))
@@ -572,6 +676,7 @@ def test_an_autopilot_reboot_mid_flight_ends_the_flight_without_a_crash(tmp_path
     )
 
 
+@pytest.mark.realtime
 def test_a_mode_switched_away_is_a_takeover_over_the_relay(tmp_path: Path) -> None:
     def gcs_holds(relay: FaultRelay) -> None:
         relay.inject(

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import signal
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -31,6 +32,9 @@ from link_harness import (
 from pymavlink.dialects.v20 import all as mavlink
 
 from mavdq.config import load_controller_config
+from mavdq.sim.faults import RelayThread
+
+pytestmark = pytest.mark.realtime  # signals to `mavdq fly` and `mavdq sim` processes
 
 
 def _mission(tmp_path: Path, hover_s: float = 6.0) -> Path:
@@ -90,12 +94,15 @@ def test_killing_mavdq_loses_at_most_the_last_write_interval(tmp_path: Path) -> 
         try:
             wait_for(airborne(monitor, proc), 40.0, "the vehicle to be armed")
             time.sleep(2.3)
-            sent = sim.relay.call(lambda: monitor.setpoints)
-            packets = sim.relay.call(
-                lambda: sim.relay.relay.sent("up") + sim.relay.relay.sent("down")
-            )
+            relay = sim.relay.relay
+            before = sim.relay.call(lambda: relay.sent("up") + relay.sent("down"))
             proc.kill()
             proc.communicate(timeout=10)
+            # What mavdq had sent when it died, counted once the relay has taken the last
+            # of it (however long the kill took on a loaded machine): the relay's counts
+            # from before the kill would miss what went out in between.
+            sent = _settled(sim.relay, lambda: monitor.setpoints)
+            after = sim.relay.call(lambda: relay.sent("up") + relay.sent("down"))
         finally:
             if proc.poll() is None:
                 proc.kill()
@@ -115,6 +122,21 @@ def test_killing_mavdq_loses_at_most_the_last_write_interval(tmp_path: Path) -> 
     assert len(csv_rows(folder)) >= len(complete)  # and the file still parses as CSV
     # The tlog holds every packet in and out; at the loop rate three streams cross the
     # link (ATTITUDE, LOCAL_POSITION_NED, SET_ATTITUDE_TARGET) plus a few slow ones.
+    # The autopilot's side still streams to the dead port: ``after`` counts more than
+    # mavdq can have heard, ``before`` less than it had heard when it died.
     records = len(tlog_messages(folder))
-    assert records <= packets + 20
-    assert packets - records <= (3 * rate + 50) * slack_s, (packets, records)
+    assert records <= after, (records, after)
+    assert before - records <= (3 * rate + 50) * slack_s, (before, records)
+
+
+def _settled(relay: RelayThread, count: Callable[[], int], quiet_s: float = 0.3) -> int:
+    """``count()`` on the relay's loop once it has not changed for ``quiet_s``."""
+    value, since = relay.call(count), time.monotonic()
+    deadline = since + 10.0
+    while time.monotonic() - since < quiet_s:
+        assert time.monotonic() < deadline, "the relay kept counting after mavdq died"
+        time.sleep(0.05)
+        now = relay.call(count)
+        if now != value:
+            value, since = now, time.monotonic()
+    return value

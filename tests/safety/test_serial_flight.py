@@ -17,6 +17,8 @@ from mavdq.config import load_controller_config
 from mavdq.link.connection import parse_connection
 from mavdq.preflight import check_link_budget, load_preflight_settings
 
+pytestmark = pytest.mark.realtime  # `mavdq fly` and `mavdq sim` over ptys
+
 X650 = Path(__file__).resolve().parents[2] / "configs" / "x650.yaml"
 
 

@@ -162,6 +162,7 @@ def _fly_signed(tmp_path: Path, sim_key: Path | None, fly_key: Path | None, hove
     return done, ready, sim_err
 
 
+@pytest.mark.realtime
 def test_both_signed_with_one_key_fly_the_hover(tmp_path: Path) -> None:
     key = _key(tmp_path, "vehicle.key", PASSPHRASE)
     done, ready, sim_err = _fly_signed(tmp_path, key, key, hover_s=3.0)
@@ -184,6 +185,7 @@ def _one_line(stderr: str) -> str:
     return lines[0]
 
 
+@pytest.mark.realtime
 def test_mavdq_signed_against_an_unsigned_autopilot_is_a_clear_error(tmp_path: Path) -> None:
     key = _key(tmp_path, "vehicle.key", PASSPHRASE)
     done, _, _ = _fly_signed(tmp_path, None, key, hover_s=3.0)
@@ -192,6 +194,7 @@ def test_mavdq_signed_against_an_unsigned_autopilot_is_a_clear_error(tmp_path: P
     assert "no autopilot HEARTBEAT" in line and "unsigned messages were rejected" in line
 
 
+@pytest.mark.realtime
 def test_a_signing_autopilot_rejects_unsigned_mavdq(tmp_path: Path) -> None:
     key = _key(tmp_path, "vehicle.key", PASSPHRASE)
     done, _, sim_err = _fly_signed(tmp_path, key, None, hover_s=3.0)
@@ -202,6 +205,7 @@ def test_a_signing_autopilot_rejects_unsigned_mavdq(tmp_path: Path) -> None:
     assert rejected > 0  # the mock refused what mavdq sent unsigned
 
 
+@pytest.mark.realtime
 def test_a_wrong_key_is_a_clear_error_and_rejected_both_ways(tmp_path: Path) -> None:
     right = _key(tmp_path, "right.key", PASSPHRASE)
     wrong = _key(tmp_path, "wrong.key", "not the vehicle's passphrase")

@@ -8,7 +8,11 @@ import json
 import socket
 from pathlib import Path
 
+import pytest
+
 from sim_process import fly, free_port, start_sim, stop, write_short_hover
+
+pytestmark = pytest.mark.realtime  # `mavdq fly` and `mavdq sim` as processes
 
 
 def _fly_and_check(tmp_path: Path, url: str, *extra: str) -> dict:

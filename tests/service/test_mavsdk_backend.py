@@ -9,6 +9,7 @@ MAVSDK types and the service's own StateAssembler.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import json
 import math
 import socket
@@ -27,13 +28,13 @@ from mavsdk.plugins.telemetry import (
 from mavdq.config import load_controller_config
 from mavdq.control.types import RateSetpoint
 from mavdq.errors import UserError
+from mavdq.link.codec import SigningKey
 from mavdq.link.errors import LinkError
+from mavdq.link.mavsdk.messages import attitude_rate, attitude_sample, position_sample
+from mavdq.link.mavsdk.vehicle import MavsdkVehicle, Watched, mavsdk_url
 from mavdq.mission import load_mission
 from mavdq.service.flight import FlightPlan
-from mavdq.service.mavsdk_backend import check_backend
-from mavdq.service.mavsdk_link import MavsdkVehicle, Watched, mavsdk_url
-from mavdq.service.mavsdk_messages import attitude_rate, attitude_sample, position_sample
-from mavdq.service.runner import LinkChoice
+from mavdq.service.runner import LinkChoice, check_link
 from mavdq.service.state import StateAssembler
 from sim_process import fly, free_port, start_sim, stop, write_short_hover
 
@@ -69,6 +70,7 @@ def px4_sim(tmp_path: Path) -> Iterator[int]:
 # --- the flight ---------------------------------------------------------------------------
 
 
+@pytest.mark.realtime
 def test_hover_through_mavsdk_against_mavdq_sim(px4_sim: int, tmp_path: Path) -> None:
     mission = write_short_hover(tmp_path)
     report_path = tmp_path / "F.json"
@@ -131,6 +133,7 @@ def test_hover_through_mavsdk_against_mavdq_sim(px4_sim: int, tmp_path: Path) ->
 # --- refusals -----------------------------------------------------------------------------
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize("connect", [True, False], ids=["connect", "builtin"])
 def test_ardupilot_is_refused_in_one_line(tmp_path: Path, connect: bool) -> None:
     mission = write_short_hover(tmp_path)
@@ -141,6 +144,7 @@ def test_ardupilot_is_refused_in_one_line(tmp_path: Path, connect: bool) -> None
     assert len(lines) == 1 and "PX4 only" in lines[0], result.stderr
 
 
+@pytest.mark.realtime
 def test_builtin_mock_is_refused_in_one_line(tmp_path: Path) -> None:
     result = fly(str(write_short_hover(tmp_path)), "--backend", "mavsdk")
     assert result.returncode == 2
@@ -148,6 +152,7 @@ def test_builtin_mock_is_refused_in_one_line(tmp_path: Path) -> None:
     assert len(lines) == 1 and "--connect" in lines[0], result.stderr
 
 
+@pytest.mark.realtime
 def test_an_ardupilot_heard_on_the_link_is_refused(tmp_path: Path) -> None:
     port = free_port(socket.SOCK_STREAM)
     proc = start_sim(tmp_path, "ardupilot", f"tcp:127.0.0.1:{port}")
@@ -180,9 +185,37 @@ def test_torque_configs_are_refused(tmp_path: Path) -> None:
         arm_allowed=True,
     )
     with pytest.raises(UserError, match="input: torque"):
-        check_backend(plan, LinkChoice(url="udpin:127.0.0.1:14540"))
+        check_link(plan, LinkChoice(url="udpin:127.0.0.1:14540", backend="mavsdk"))
 
 
+@pytest.mark.parametrize(
+    ("option", "reason"),
+    [("--resume", "HEARTBEATs"), ("--signing-key", "cannot sign")],
+)
+def test_what_the_flight_offers_and_mavsdk_cannot_carry_is_refused_with_its_reason(
+    tmp_path: Path, option: str, reason: str
+) -> None:
+    mission_path = write_short_hover(tmp_path)
+    plan = FlightPlan(
+        mission=load_mission(mission_path),
+        mission_path=str(mission_path),
+        config=load_controller_config(X650),
+        config_path=str(X650),
+        log_dir=tmp_path / "flights",
+        arm_allowed=True,
+        resume=option == "--resume",
+    )
+    link = LinkChoice(
+        url="udpin:127.0.0.1:14540",
+        backend="mavsdk",
+        signing=SigningKey(bytes(32)) if option == "--signing-key" else None,
+    )
+    with pytest.raises(UserError, match=f"{option} needs --backend pymavlink: .*{reason}"):
+        check_link(plan, link)
+    check_link(plan, dataclasses.replace(link, backend="pymavlink"))  # mavdq's link carries it
+
+
+@pytest.mark.realtime
 async def test_connect_gives_up_after_the_target_timeout() -> None:
     settings = load_controller_config(X650).link.model_copy(update={"target_timeout_s": 0.5})
     port = free_port(socket.SOCK_DGRAM)
@@ -250,6 +283,7 @@ def test_a_bad_connection_string_is_a_user_error() -> None:
         mavsdk_url("bogus:1:2")
 
 
+@pytest.mark.realtime
 async def test_watched_waits_for_its_predicate() -> None:
     mode: Watched[str] = Watched()
     seen: list[str] = []

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -19,6 +20,7 @@ from mavdq.service.runner import LinkChoice, fly, write_report
 
 REPO = Path(__file__).resolve().parents[2]
 MISSIONS = sorted((REPO / "missions").glob("*.yaml"))
+HOVER = REPO / "missions/hover.yaml"
 
 
 def _plan(mission_path: Path, tmp_path: Path, config_path: Path | None = None) -> FlightPlan:
@@ -40,10 +42,22 @@ def test_every_shipped_mission_is_here() -> None:
     assert {"hover", "step_x", "step_y", "circle", "waypoints"} <= names
 
 
+@pytest.fixture(scope="module")
+def hover_flight(tmp_path_factory: pytest.TempPathFactory) -> tuple[FlightPlan, Any]:
+    """missions/hover.yaml as shipped, flown once: three tests read the same flight."""
+    plan = _plan(HOVER, tmp_path_factory.mktemp("hover"))
+    return plan, fly(plan, LinkChoice(url=None), ui=_Quiet())
+
+
 @pytest.mark.parametrize("mission_path", MISSIONS, ids=lambda p: p.stem)
-def test_mission_passes_in_lockstep(mission_path: Path, tmp_path: Path) -> None:
-    plan = _plan(mission_path, tmp_path)
-    outcome = fly(plan, LinkChoice(url=None), ui=_Quiet())
+def test_mission_passes_in_lockstep(
+    mission_path: Path, tmp_path: Path, request: pytest.FixtureRequest
+) -> None:
+    if mission_path == HOVER:
+        plan, outcome = request.getfixturevalue("hover_flight")
+    else:
+        plan = _plan(mission_path, tmp_path)
+        outcome = fly(plan, LinkChoice(url=None), ui=_Quiet())
     report = outcome.report
     assert report["passed"], report
     assert report["failsafes"] == []
@@ -63,17 +77,18 @@ def test_mission_passes_in_lockstep(mission_path: Path, tmp_path: Path) -> None:
 
 
 def test_hover_on_the_ardupilot_flavour(tmp_path: Path) -> None:
-    plan = _plan(REPO / "missions/hover.yaml", tmp_path)
+    plan = _plan(HOVER, tmp_path)
     plan.set_params = True  # the mock, like SITL, may start with GUID_OPTIONS unset
     outcome = fly(plan, LinkChoice(url=None, mock_autopilot="ardupilot"), ui=_Quiet())
     assert outcome.report["autopilot"].startswith("ardupilot"), outcome.report
     assert outcome.report["passed"], outcome.report
 
 
-def test_lockstep_is_deterministic(tmp_path: Path) -> None:
-    a = fly(_plan(REPO / "missions/hover.yaml", tmp_path / "a"), LinkChoice(url=None), _Quiet())
-    b = fly(_plan(REPO / "missions/hover.yaml", tmp_path / "b"), LinkChoice(url=None), _Quiet())
+def test_lockstep_is_deterministic(tmp_path: Path, hover_flight: tuple[FlightPlan, Any]) -> None:
+    _, a = hover_flight  # flown earlier in this process, with other flights in between
+    b = fly(_plan(HOVER, tmp_path / "b"), LinkChoice(url=None), _Quiet())
     assert a.report["axes"] == b.report["axes"]
+    assert a.report["loop"]["ticks"] == b.report["loop"]["ticks"]
 
 
 class _Quiet:
@@ -91,7 +106,7 @@ def test_paper_gains_through_the_torque_input(tmp_path: Path) -> None:
     height, as ``mavdq analyze`` predicts (about 3 ms of delay margin against 12-25 ms of
     motor lag): the test pins that failure so a change to it is noticed.
     """
-    plan = _plan(REPO / "missions/hover.yaml", tmp_path, REPO / "configs/paper-table1.yaml")
+    plan = _plan(HOVER, tmp_path, REPO / "configs/paper-table1.yaml")
     report = fly(plan, LinkChoice(url=None), ui=_Quiet()).report
     axes = report["axes"]
     assert report["loop"]["rate_hz"] == 500.0
@@ -104,21 +119,23 @@ def test_paper_gains_through_the_torque_input(tmp_path: Path) -> None:
 
 def test_paper_gains_with_redesigned_height_pass_hover(tmp_path: Path) -> None:
     config = REPO / "configs/paper-table1-kz-redesigned.yaml"
-    plan = _plan(REPO / "missions/hover.yaml", tmp_path, config)
+    plan = _plan(HOVER, tmp_path, config)
     assert plan.config.input == "torque"
     assert plan.config.channels.x.K == [1.0, 3.0, 6.0, 2.0]  # the rest is the paper's
     outcome = fly(plan, LinkChoice(url=None), ui=_Quiet())
     assert outcome.report["passed"], outcome.report
 
 
-def test_nominal_controller_flies_hover_but_keeps_the_height_offset(tmp_path: Path) -> None:
+def test_nominal_controller_flies_hover_but_keeps_the_height_offset(
+    tmp_path: Path, hover_flight: tuple[FlightPlan, Any]
+) -> None:
     """--controller nominal: the same mission without u_R. The mock hovers at 0.574
     while the config says 0.55, an input disturbance only the compensator removes."""
-    results = {}
-    for name in ("paper", "nominal"):
-        plan = _plan(REPO / "missions/hover.yaml", tmp_path / name)
-        plan.controller = name
-        results[name] = fly(plan, LinkChoice(url=None), ui=_Quiet()).report
+    paper_plan, paper = hover_flight
+    assert paper_plan.controller == "paper"  # the default: the shipped hover as flown above
+    plan = _plan(HOVER, tmp_path / "nominal")
+    plan.controller = "nominal"
+    results = {"paper": paper.report, "nominal": fly(plan, LinkChoice(url=None), _Quiet()).report}
     assert results["paper"]["passed"]
     assert results["nominal"]["failsafes"] == []
     paper_z = results["paper"]["axes"]["z"]["steady_max_abs"]

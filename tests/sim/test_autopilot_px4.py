@@ -250,6 +250,27 @@ def test_manual_modes_are_refused_without_rc() -> None:
     assert client.ack(R.MAV_CMD_DO_SET_MODE) == [R.MAV_RESULT_TEMPORARILY_REJECTED] * 2
 
 
+@pytest.mark.parametrize(
+    ("rc_present", "bits"),
+    [(False, (0, 1, 0)), (True, (1, 1, 1))],  # (present, enabled, healthy)
+)
+def test_sys_status_reports_the_rc_receiver_as_px4_does(
+    rc_present: bool, bits: tuple[int, int, int]
+) -> None:
+    # PX4 streams/SYS_STATUS.hpp: present only with valid manual control; without it the
+    # "No manual control input" check makes it unhealthy and so "enabled" (required, missing).
+    client, _ = make_px4(rc_present=rc_present)
+    client.command(R.MAV_CMD_REQUEST_MESSAGE, R.MAVLINK_MSG_ID_SYS_STATUS)
+    status = of_type(client.run(0.2), "SYS_STATUS")[-1]
+    rc = R.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
+    fields = (
+        status.onboard_control_sensors_present,
+        status.onboard_control_sensors_enabled,
+        status.onboard_control_sensors_health,
+    )
+    assert tuple(int(bool(f & rc)) for f in fields) == bits
+
+
 def _bytewise_int(value: int) -> float:
     import struct
 

@@ -109,6 +109,7 @@ print(any("does not load" in str(w.message) for w in caught))
 """
 
 
+@pytest.mark.realtime
 def test_a_compiled_kernel_that_does_not_load_falls_back_to_the_source() -> None:
     proc = subprocess.run(
         [sys.executable, "-c", BROKEN_BUILD], capture_output=True, text=True, timeout=60

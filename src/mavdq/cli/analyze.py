@@ -4,15 +4,17 @@ from __future__ import annotations
 
 import argparse
 import math
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from mavdq.cli.common import table_console
 
 if TYPE_CHECKING:
     from mavdq.analysis import ChannelAnalysis
+    from mavdq.cli.common import Subparsers
+    from mavdq.model.channel_model import ChannelName
 
 
-def register(subparsers: Any) -> None:
+def register(subparsers: Subparsers) -> None:
     parser = subparsers.add_parser(
         "analyze",
         help="closed-loop poles, settling, Theorem 1's γ and discrete stability of a config",
@@ -34,7 +36,9 @@ def _pole_text(pole: complex) -> str:
     return f"{pole.real:.4g}{pole.imag:+.4g}j"
 
 
-def _print_table(config_path: str, rate_hz: float, results: dict[str, ChannelAnalysis]) -> None:
+def _print_table(
+    config_path: str, rate_hz: float, results: dict[ChannelName, ChannelAnalysis]
+) -> None:
     from rich.table import Table
 
     console = table_console()

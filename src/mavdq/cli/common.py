@@ -12,7 +12,7 @@ import time
 from collections.abc import Callable
 from datetime import datetime
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from mavdq.errors import UserError
 
@@ -20,6 +20,9 @@ if TYPE_CHECKING:
     import asyncio
 
     from rich.console import Console
+
+    Subparsers = argparse._SubParsersAction[argparse.ArgumentParser]
+    """what ``register(subparsers)`` of each sub-command module adds its parser to"""
 
 Handler = Callable[[argparse.Namespace], int]
 """a sub-command's ``run``: the parsed options in, the process exit code out"""
@@ -40,7 +43,9 @@ SIGNING_KEY_HELP = (
 )
 
 
-def add_signing_key(parser: Any, help: str = SIGNING_KEY_HELP) -> None:
+def add_signing_key(
+    parser: argparse.ArgumentParser | argparse._ArgumentGroup, help: str = SIGNING_KEY_HELP
+) -> None:
     parser.add_argument("--signing-key", type=Path, metavar="FILE", help=help)
 
 
@@ -137,7 +142,13 @@ class ConsoleUi:
         self._last_status = text
         self.console.print(f"[dim]{datetime.now():%H:%M:%S}[/dim] {text}", highlight=False)
 
-    def progress(self, mission_t: float, duration: float, phase: str, errors: tuple) -> None:
+    def progress(
+        self,
+        mission_t: float,
+        duration: float,
+        phase: str,
+        errors: tuple[float, float, float, float],
+    ) -> None:
         if not self._live:
             return
         now = time.monotonic()

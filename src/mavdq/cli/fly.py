@@ -15,18 +15,20 @@ import math
 import os
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from mavdq.cli.common import ConsoleUi, add_link_options, check_seed, check_sysid
 from mavdq.control.names import CONTROLLER_NAMES, DEFAULT_CONTROLLER
 from mavdq.errors import UserError
 
 if TYPE_CHECKING:
+    from mavdq.cli.common import Subparsers
     from mavdq.config.schema import ControllerConfig
     from mavdq.link.connection import ConnectionSpec
+    from mavdq.mission.schema import Criteria
     from mavdq.service.flight import FlightOutcome
 
-def register(subparsers: Any) -> None:
+def register(subparsers: Subparsers) -> None:
     parser = subparsers.add_parser(
         "fly",
         help="fly a mission (built-in mock unless --connect)",
@@ -48,7 +50,21 @@ def register(subparsers: Any) -> None:
     parser.add_argument(
         "--set-params",
         action="store_true",
-        help="set the parameters mavdq needs (e.g. GUID_OPTIONS)",
+        help="set the parameters mavdq needs where they are not as it needs them: PX4 "
+        "COM_OF_LOSS_T into link.px4's bounds; ArduPilot GUID_OPTIONS bit 3 and GUID_TIMEOUT "
+        "into link.ardupilot's bounds. Never COM_RCL_EXCEPT: whether RC loss should end "
+        "OFFBOARD is the pilot's choice (preflight warns when RC is connected and bit 2 is "
+        "clear; with no RC at all PX4 needs nothing)",
+    )
+    parser.add_argument(
+        "--set-param",
+        action="append",
+        type=_param_assignment,
+        default=[],
+        metavar="NAME=VALUE",
+        help="set this autopilot parameter (confirmed by its echo) before the checks, as "
+        "'param set NAME VALUE' would; repeatable, e.g. --set-param COM_RCL_EXCEPT=4 to "
+        "keep OFFBOARD through an RC loss on PX4",
     )
     parser.add_argument(
         "--report", type=Path, metavar="FILE.json", help="also write the report here"
@@ -94,7 +110,7 @@ def register(subparsers: Any) -> None:
     parser.set_defaults(handler=run)
 
 
-def _summary(outcome: FlightOutcome, criteria: Any) -> None:
+def _summary(outcome: FlightOutcome, criteria: Criteria) -> None:
     from rich.console import Console
     from rich.table import Table
 
@@ -166,11 +182,33 @@ def _serial_budget(
     ui.status(numbers)
 
 
+def _param_assignment(text: str) -> tuple[str, float]:
+    """``NAME=VALUE`` of --set-param (a parameter name is 1..16 ASCII characters)."""
+    name, sep, value = text.partition("=")
+    name = name.strip()
+    if not sep or not name or len(name) > 16 or not name.isascii():
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: expected NAME=VALUE with a 1..16 character name, e.g. COM_RCL_EXCEPT=4"
+        )
+    try:
+        number = float(value)
+    except ValueError:
+        number = math.nan
+    if not math.isfinite(number):
+        raise argparse.ArgumentTypeError(f"{text!r}: {value!r} is not a finite number")
+    return name, number
+
+
 def _check_options(args: argparse.Namespace) -> None:
     """Option mistakes argparse cannot see, each one line."""
     check_sysid(args.sysid)
     if args.sysid is not None and args.connect is None:
         raise UserError("--sysid needs --connect (the built-in mock is system 1)")
+    if args.set_param and args.backend == "mavsdk":
+        raise UserError(
+            "--set-param sets parameters of any type over mavdq's own link: drop "
+            "--backend mavsdk, or set them on the autopilot's shell first"
+        )
     check_seed(args.seed)
 
 
@@ -243,6 +281,7 @@ def run(args: argparse.Namespace) -> int:
         controller=args.controller,
         connection=None if builtin else parse_connection(args.connect, args.baud),
         resume=args.resume,
+        param_sets=tuple(args.set_param),
     )
     link = LinkChoice(
         url=args.connect,

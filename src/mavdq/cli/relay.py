@@ -6,16 +6,17 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from mavdq.cli.common import check_seed, stop_on_signals
 from mavdq.errors import UserError
 
 if TYPE_CHECKING:
+    from mavdq.cli.common import Subparsers
     from mavdq.sim.faults import FaultProfile
 
 
-def register(subparsers: Any) -> None:
+def register(subparsers: Subparsers) -> None:
     parser = subparsers.add_parser(
         "relay",
         help="a loopback UDP relay that loses, duplicates and reorders packets (seeded)",

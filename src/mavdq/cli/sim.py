@@ -6,12 +6,13 @@ import argparse
 import math
 import sys
 import time
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from mavdq.cli.common import AUTOPILOTS, add_signing_key, check_seed, stop_on_signals
 from mavdq.errors import UserError
 
 if TYPE_CHECKING:
+    from mavdq.cli.common import Subparsers
     from mavdq.sim.server import SimServer
 
 PLANT_CONFIG = "configs/mock-x650.yaml"
@@ -22,7 +23,7 @@ AUTOPILOT_CONFIG = "configs/mock-autopilot.yaml"
 _NAMES = {"px4": "PX4", "ardupilot": "ArduPilot Copter"}
 
 
-def register(subparsers: Any) -> None:
+def register(subparsers: Subparsers) -> None:
     parser = subparsers.add_parser(
         "sim",
         help="run the built-in mock autopilot (PX4 or ArduPilot) on a MAVLink socket",

@@ -19,7 +19,8 @@ Retries = Annotated[int, Field(ge=0, le=20)]
 
 class CommandSettings(StrictModel):
     timeout_s: PositiveFloat = Field(
-        description="wait this long for a COMMAND_ACK before resending"
+        description="wait this long for a COMMAND_ACK before resending; also how often a "
+        "MAV_CMD_REQUEST_MESSAGE is resent until its message arrives"
     )
     retries: Retries = Field(description="resends after the first attempt")
     in_progress_timeout_s: PositiveFloat = Field(
@@ -28,7 +29,9 @@ class CommandSettings(StrictModel):
 
 
 class ParamSettings(StrictModel):
-    timeout_s: PositiveFloat = Field(description="wait this long for a PARAM_VALUE")
+    timeout_s: PositiveFloat = Field(
+        description="wait this long for a PARAM_VALUE before asking again"
+    )
     retries: Retries = Field(description="re-requests after the first attempt")
 
 

@@ -14,11 +14,11 @@ attitude used by the frame mapping and the output conversion.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from math import cos, isfinite, pi, radians, sin
 
 from mavdq.config.schema import ControllerConfig, RateControllerConfig
-from mavdq.control.channel import ChannelController, ChannelStatus
+from mavdq.control.base import ControllerStatus
+from mavdq.control.channel import ChannelController
 from mavdq.control.frames import (
     body_rates_from_euler,
     euler_rates,
@@ -41,14 +41,6 @@ def wrap_angle(angle: float) -> float:
     return (angle + pi) % _TWO_PI - pi
 
 
-@dataclass(frozen=True, slots=True)
-class ControllerStatus:
-    """Everything the last tick computed, per channel, for the flight log."""
-
-    errors: dict[ChannelName, tuple[float, ...]]
-    channels: dict[ChannelName, ChannelStatus]
-
-
 class DecoupledController:
     """Decoupled robust controller (Eqs. 5-10) at the config's input level and loop rate.
 
@@ -56,6 +48,8 @@ class DecoupledController:
     wants the controller to divide thrust by ``cos φ cos θ``; ArduPilot with
     ``GUID_OPTIONS`` bit 3 boosts it itself.
     """
+
+    log_columns: tuple[str, ...] = ()
 
     def __init__(
         self,
@@ -93,13 +87,14 @@ class DecoupledController:
         self._climb_bound = self._speed_gain_u * limits.climb_speed_max_m_s
         self._descent_bound = -self._speed_gain_u * limits.descent_speed_max_m_s
         if isinstance(config, RateControllerConfig):
-            self._tilt = radians(limits.tilt_deg)
-            self._tilt_gain = limits.tilt_rate_gain
-            self._rp_rate = radians(limits.roll_pitch_rate_dps)
-            self._yaw_rate = radians(limits.yaw_rate_dps)
+            rate_limits = config.limits
+            self._tilt = radians(rate_limits.tilt_deg)
+            self._tilt_gain = rate_limits.tilt_rate_gain
+            self._rp_rate = radians(rate_limits.roll_pitch_rate_dps)
+            self._yaw_rate = radians(rate_limits.yaw_rate_dps)
             self._hover = config.channels.z.model.hover_thrust
-            self._thrust_min = limits.thrust_min
-            self._thrust_max = limits.thrust_max
+            self._thrust_min = rate_limits.thrust_min
+            self._thrust_max = rate_limits.thrust_max
         else:
             out = config.torque_output
             self._mass = out.mass_kg
@@ -124,6 +119,21 @@ class DecoupledController:
             errors=dict(self._errors),
             channels={ch: self.channels[ch].status for ch in CHANNELS},
         )
+
+    def idle_setpoint(self) -> Setpoint:
+        if self.input_level == "rate":
+            return RateSetpoint((0.0, 0.0, 0.0), 0.0)
+        return TorqueSetpoint((0.0, 0.0, 0.0), 0.0)
+
+    def level_setpoint(self, roll: float, pitch: float) -> Setpoint:
+        """Rate level: ``-tilt_rate_gain`` times the tilt, within the rate limit, at the
+        model's hover thrust; torque level: no torque, the configured weight as lift."""
+        if self.input_level == "rate":
+            limit, gain = self._rp_rate, self._tilt_gain
+            p = max(-limit, min(limit, -gain * roll))
+            q = max(-limit, min(limit, -gain * pitch))
+            return RateSetpoint((p, q, 0.0), self._hover)
+        return TorqueSetpoint((0.0, 0.0, 0.0), self._mass * GRAVITY)
 
     # ------------------------------------------------------------------ tick
 

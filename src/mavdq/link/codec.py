@@ -3,18 +3,66 @@
 The dialect is pymavlink's ``all`` (ardupilotmega + development, so PX4's
 ``CURRENT_MODE`` decodes too). Import ``mavlink`` from here for message classes and
 constants, so every part of mavdq speaks the same dialect.
+
+The three messages of every control tick skip pymavlink's generic paths, with the same
+result (tests/link/test_codec_hot_path.py): an ATTITUDE or LOCAL_POSITION_NED that
+arrives as one whole unsigned datagram is unpacked directly instead of by the
+byte-by-byte parser, and SET_ATTITUDE_TARGET is framed by one ``struct`` call. In a
+real-time flight on a loaded machine the generic paths took about 60 µs per sample and
+30 µs per setpoint, all of it between a telemetry datagram and the setpoint answering
+it. Everything else, and everything once signing is on, goes through pymavlink.
 """
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import all as mavlink
 
 from mavdq.link.signing import accept_unsigned, signing_timestamp
 
+if TYPE_CHECKING:
+    from mavdq.link.endpoint import Message
+
+__all__ = [
+    "GCS_COMPONENT_ID",
+    "GCS_SYSTEM_ID",
+    "MavlinkCodec",
+    "SigningKey",
+    "mavlink",
+    "parse_stream",
+]
+
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER  # 190, as QGroundControl/MAVProxy use
+
+_HEADER_V2 = struct.Struct("<BBBBBBBHB")
+_CRC = struct.Struct("<H")
+_V2_FRAMING = 12
+"""a MAVLink 2 frame's header (10 bytes) and CRC (2) around its payload"""
+
+
+def _fixed_layout(cls: Any) -> bool:
+    """No arrays, no strings, wire order = constructor order: the unpacked payload is
+    the constructor's argument list, as pymavlink's ``decode`` builds it."""
+    codes = bytes(cls.native_format)
+    return (
+        all(length == 1 for length in cls.lengths)
+        and list(cls.orders) == list(range(len(cls.orders)))
+        and b"c" not in codes
+    )
+
+
+_HOT_INBOUND: dict[int, tuple[Any, bytes]] = {
+    cls.id: (cls, bytes([cls.crc_extra]))
+    for cls in (mavlink.MAVLink_attitude_message, mavlink.MAVLink_local_position_ned_message)
+    if _fixed_layout(cls)
+}
+"""message id → (class, CRC extra byte) of the telemetry every tick waits for"""
+_RATE_TARGET = mavlink.MAVLink_set_attitude_target_message
+_RATE_TARGET_CRC_EXTRA = bytes([_RATE_TARGET.crc_extra])
 
 
 @dataclass(frozen=True, slots=True)
@@ -34,8 +82,9 @@ class SigningKey:
 class MavlinkCodec:
     """Bytes to messages and messages to bytes, with pymavlink doing the framing.
 
-    Encoding packs the message once (``msg.pack``) and hands back the raw bytes; the
-    sequence number advances here, so it counts exactly the packets we produced.
+    Encoding packs the message once (``msg.pack``, or the setpoint's own framing) and
+    hands back the raw bytes; the sequence number advances here, so it counts exactly
+    the packets we produced.
     """
 
     def __init__(
@@ -60,24 +109,105 @@ class MavlinkCodec:
 
     @property
     def signing(self) -> bool:
-        return self.mav.signing.sign_outgoing
+        signs: bool = self.mav.signing.sign_outgoing
+        return signs
 
-    def encode(self, msg: mavlink.MAVLink_message) -> bytes:
+    def encode(self, msg: Message) -> bytes:
         signing = self.mav.signing
         if signing.sign_outgoing:
             # pymavlink only adds 1 per packet; keep up with the wall clock, or after a
             # minute a peer that joins late rejects our timestamps as too old.
             signing.timestamp = max(signing.timestamp, signing_timestamp())
-        data = msg.pack(self.mav)
+            data = msg.pack(self.mav)
+        elif type(msg) is _RATE_TARGET:
+            data = _pack_rate_target(self.mav, msg)
+        else:
+            data = msg.pack(self.mav)
         self.mav.seq = (self.mav.seq + 1) % 256
         return data
 
-    def decode(self, data: bytes) -> list[mavlink.MAVLink_message]:
+    def decode(self, data: bytes) -> list[Message]:
         """Every complete packet in ``data`` (partial ones wait for the next call)."""
-        return parse_stream(self.mav, data)
+        mav = self.mav
+        if not mav.buf and mav.signing.secret_key is None:
+            msg = _decode_hot(mav, data)
+            if msg is not None:
+                return [msg]
+        return parse_stream(mav, data)
 
 
-def parse_stream(mav: mavlink.MAVLink, data: bytes) -> list[mavlink.MAVLink_message]:
+def _decode_hot(mav: mavlink.MAVLink, data: bytes) -> Message | None:
+    """``data`` as one ATTITUDE or LOCAL_POSITION_NED, built as pymavlink's ``decode``
+    builds it, or None: anything else, and a bad CRC, is left to the parser."""
+    size = len(data)
+    if size < _V2_FRAMING or data[0] != 0xFD or data[2] != 0 or size != data[1] + _V2_FRAMING:
+        return None
+    hot = _HOT_INBOUND.get(data[7] | data[8] << 8 | data[9] << 16)
+    if hot is None:
+        return None
+    cls, crc_extra = hot
+    crc = data[-2] | data[-1] << 8
+    if mavlink.x25crc(bytes(data[1:-2]) + crc_extra).crc != crc:
+        return None
+    _, mlen, incompat, compat, seq, system, component, id_low, id_high = _HEADER_V2.unpack_from(
+        data
+    )
+    unpacker = cls.unpacker
+    payload = data[10:-2]
+    if mlen < unpacker.size:  # MAVLink 2 drops trailing zero bytes
+        payload += bytes(unpacker.size - mlen)
+    msg = cls(*unpacker.unpack_from(payload))
+    msgbuf = bytearray(data)
+    msg._signed = False
+    msg._msgbuf = msgbuf
+    msg._payload = msgbuf[6:-2]  # sic: pymavlink's own slice
+    msg._crc = crc
+    msg._header = mavlink.MAVLink_header(
+        id_low | id_high << 16, incompat, compat, mlen, seq, system, component
+    )
+    mav.total_bytes_received += size
+    mav.total_packets_received += 1
+    decoded: Message = msg
+    return decoded
+
+
+def _pack_rate_target(mav: mavlink.MAVLink, msg: Any) -> bytes:
+    """``msg.pack(mav)`` of an unsigned SET_ATTITUDE_TARGET: the same bytes, and the same
+    ``_header``, ``_payload``, ``_msgbuf`` and ``_crc`` left on the message."""
+    q = msg.q
+    full: bytes = _RATE_TARGET.unpacker.pack(
+        msg.time_boot_ms,
+        q[0],
+        q[1],
+        q[2],
+        q[3],
+        msg.body_roll_rate,
+        msg.body_pitch_rate,
+        msg.body_yaw_rate,
+        msg.thrust,
+        msg.target_system,
+        msg.target_component,
+        msg.type_mask,
+    )
+    payload = full.rstrip(b"\0") or full[:1]  # MAVLink 2 drops trailing zeros, keeps one byte
+    msg_id = _RATE_TARGET.id
+    seq, system, component = mav.seq, mav.srcSystem, mav.srcComponent
+    framed = (
+        _HEADER_V2.pack(
+            0xFD, len(payload), 0, 0, seq, system, component, msg_id & 0xFFFF, msg_id >> 16
+        )
+        + payload
+    )
+    crc: int = mavlink.x25crc(framed[1:] + _RATE_TARGET_CRC_EXTRA).crc
+    data = framed + _CRC.pack(crc)
+    msg._payload = payload
+    msg._header = mavlink.MAVLink_header(msg_id, 0, 0, len(payload), seq, system, component)
+    msg._msgbuf = bytearray(data)
+    msg._crc = crc
+    return data
+
+
+def parse_stream(mav: mavlink.MAVLink, data: bytes) -> list[Message]:
     """``mav.parse_buffer(data)`` for a stream, without keeping what it has parsed.
 
     pymavlink frees what it parsed only when a read ends on a packet boundary; a serial

@@ -105,6 +105,7 @@ def parse_connection(url: str, baud: int | None = None) -> ConnectionSpec:
         host, port = _host_port(url, rest, listen=False)
         return TcpSpec(url=text, host=host, port=port)
     if sep and scheme == "serial":
+        baud_text: str | None
         device, colon, baud_text = rest.rpartition(":")
         if not colon:
             device, baud_text = rest, None

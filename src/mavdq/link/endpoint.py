@@ -16,6 +16,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from types import TracebackType
+from typing import Any, Protocol
 
 from mavdq.link.codec import MavlinkCodec, mavlink
 from mavdq.link.connection import parse_connection
@@ -27,7 +28,39 @@ from mavdq.link.transports import open_transport
 
 log = logging.getLogger(__name__)
 
-Message = mavlink.MAVLink_message
+
+
+class Message(Protocol):
+    """A decoded MAVLink message: what pymavlink's ``MAVLink_message`` is to mavdq.
+
+    pymavlink ships no types and makes its message classes from the dialect XML, so
+    each payload field (``msg.custom_mode``, ``msg.param_id``, ...) is looked up by
+    name and is ``Any`` here (``__getattr__``); its meaning is the message's in
+    common.xml. The accessors mavdq relies on are typed. Every pymavlink message (and
+    any object with these methods and a ``__getattr__``) is a ``Message``.
+    """
+
+    def get_type(self) -> str:
+        """The message's name, e.g. ``"HEARTBEAT"`` (``"BAD_DATA"`` for garbage)."""
+        ...
+
+    def get_msgId(self) -> int: ...
+
+    def get_srcSystem(self) -> int: ...
+
+    def get_srcComponent(self) -> int: ...
+
+    def get_seq(self) -> int: ...
+
+    def get_msgbuf(self) -> bytearray:
+        """The packet as received (or as last packed), header and CRC included."""
+        ...
+
+    def pack(self, mav: mavlink.MAVLink, force_mavlink1: bool = False) -> bytes: ...
+
+    def __getattr__(self, name: str) -> Any: ...
+
+
 MessageCallback = Callable[[Message, float], None]
 """``callback(message, arrival_time)``; arrival time from the endpoint's clock, seconds."""
 InboundFilter = Callable[[Message], bool]

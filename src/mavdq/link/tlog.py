@@ -15,9 +15,12 @@ import struct
 from collections.abc import Callable
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import TYPE_CHECKING
 
 import aiofiles
+
+if TYPE_CHECKING:
+    from aiofiles.threadpool.binary import AsyncBufferedIOBase
 
 TlogSink = Callable[[int, bytes], None]
 """``sink(unix_time_us, raw_packet)``: where the endpoint records every packet."""
@@ -40,7 +43,7 @@ class TlogWriter:
         self.flush_period_s = flush_period_s
         self.records = 0
         self._buffer = bytearray()
-        self._file: Any = None
+        self._file: AsyncBufferedIOBase | None = None
         self._task: asyncio.Task[None] | None = None
         self._stop = asyncio.Event()
         self._closed = False

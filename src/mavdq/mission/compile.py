@@ -15,6 +15,7 @@ from mavdq.mission.schema import (
     WaypointsPhase,
 )
 from mavdq.reference import Circle, ShapedMove, Timeline
+from mavdq.reference.segments import Segment
 from mavdq.reference.shaping import PEAK_VELOCITY_FACTOR
 
 
@@ -53,7 +54,7 @@ def compile_mission(
     top = (origin[0], origin[1], origin[2] - takeoff.height_m)
     position, yaw = origin, yaw0
 
-    def add(name: str, segments: list, settle: float) -> None:
+    def add(name: str, segments: list[Segment], settle: float) -> None:
         nonlocal position, yaw
         start = timeline.duration
         for segment in segments:
@@ -95,7 +96,7 @@ def compile_mission(
                 yaw=radians(phase.yaw_deg),
                 duration=phase.duration_s,
             )
-            segments: list = []
+            segments: list[Segment] = []
             if phase.transition_s > 0.0:
                 segments.append(
                     ShapedMove(

@@ -87,19 +87,20 @@ class ChannelModel:
 
 def channel_models(config: ControllerConfig) -> dict[ChannelName, ChannelModel]:
     """The four nominal models of a validated config, at its input level."""
-    ch = config.channels
     if config.input == "rate":
-        x, y, yaw, z = ch.x.model, ch.y.model, ch.yaw.model, ch.z.model
+        rate = config.channels
+        x, y, yaw, z = rate.x.model, rate.y.model, rate.yaw.model, rate.z.model
         return {
             "x": ChannelModel("x", (x.a0, x.a1, 0.0, -1.0 / x.tau), (x.b1, 1.0 / x.tau)),
             "y": ChannelModel("y", (y.a0, y.a1, 0.0, -1.0 / y.tau), (y.b1, 1.0 / y.tau)),
             "yaw": ChannelModel("yaw", (yaw.a0, -1.0 / yaw.tau), (1.0 / yaw.tau,)),
             "z": ChannelModel("z", (z.a0, z.a1), (GRAVITY / z.hover_thrust,)),
         }
-    x, y, yaw, z = ch.x.model, ch.y.model, ch.yaw.model, ch.z.model
+    torque = config.channels
+    tx, ty, tyaw, tz = torque.x.model, torque.y.model, torque.yaw.model, torque.z.model
     return {
-        "x": ChannelModel("x", (x.a0, x.a1, x.a2, x.a3), (x.b1, x.b2)),
-        "y": ChannelModel("y", (y.a0, y.a1, y.a2, y.a3), (y.b1, y.b2)),
-        "yaw": ChannelModel("yaw", (yaw.a0, yaw.a1), (yaw.b,)),
-        "z": ChannelModel("z", (z.a0, z.a1), (z.b,)),
+        "x": ChannelModel("x", (tx.a0, tx.a1, tx.a2, tx.a3), (tx.b1, tx.b2)),
+        "y": ChannelModel("y", (ty.a0, ty.a1, ty.a2, ty.a3), (ty.b1, ty.b2)),
+        "yaw": ChannelModel("yaw", (tyaw.a0, tyaw.a1), (tyaw.b,)),
+        "z": ChannelModel("z", (tz.a0, tz.a1), (tz.b,)),
     }

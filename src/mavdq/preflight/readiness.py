@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from mavdq.link.codec import mavlink
 from mavdq.link.endpoint import MavlinkEndpoint, Message
+from mavdq.link.errors import CommandRejected
 from mavdq.link.profiles import AutopilotProfile
-from mavdq.link.streams import message_id
-from mavdq.preflight.common import enum_name, from_target, request_message
+from mavdq.preflight.common import ask_for, enum_name, from_target
 from mavdq.preflight.results import CheckResult
 from mavdq.preflight.settings import PreflightSettings
 
@@ -60,6 +61,48 @@ def estimator_flags_ok(flags: int, flavour: str) -> tuple[bool, str]:
     return True, ""
 
 
+_FLAVOUR_OF_FLAGS = {name: flavour for flavour, name in _FLAGS_MESSAGE.items()}
+
+
+def flags_verdict(flags_msg: Message) -> tuple[bool, str]:
+    """(ok, detail) of an ESTIMATOR_STATUS (PX4) or EKF_STATUS_REPORT (ArduPilot): the
+    message, not the autopilot, says which flag set its bits mean."""
+    name = flags_msg.get_type()
+    flags = int(flags_msg.flags)
+    ok, why = estimator_flags_ok(flags, _FLAVOUR_OF_FLAGS.get(name, "px4"))
+    return ok, f"{name} flags 0x{flags:04x}" + (f": {why}" if why else "")
+
+
+def prearm_verdict(sys_status: Message | None) -> tuple[bool | None, str]:
+    """(True/False, detail), or (None, ...) when the autopilot does not report it."""
+    if sys_status is None:
+        return False, "no SYS_STATUS"
+    # common.xml MAV_SYS_STATUS_PREARM_CHECK: "Pre-arm check status. Always healthy
+    # when armed." PX4 (streams/SYS_STATUS.hpp) and ArduPilot (AP_Arming) both set it.
+    bit = mavlink.MAV_SYS_STATUS_PREARM_CHECK
+    if not sys_status.onboard_control_sensors_present & bit:
+        return None, "pre-arm state not reported in SYS_STATUS"
+    if sys_status.onboard_control_sensors_health & bit:
+        return True, "pre-arm checks pass"
+    return False, "pre-arm checks fail"
+
+
+def estimate_not_ready(flags_msg: Message | None, sys_status: Message | None) -> str:
+    """Why the estimate must not be flown on yet ("" when it may): the one rule ``fly``
+    waits on and ``preflight`` judges by (:func:`flags_verdict`, :func:`prearm_verdict`).
+
+    ``fly`` calls it with whatever has arrived; what has not arrived yet does not hold
+    it up (its preflight asks for both and refuses without them).
+    """
+    if flags_msg is not None:
+        ok, detail = flags_verdict(flags_msg)
+        if not ok:
+            return detail
+    if sys_status is not None and prearm_verdict(sys_status)[0] is False:
+        return "pre-arm checks fail (SYS_STATUS)"
+    return ""
+
+
 @dataclass
 class _Readiness:
     sys_status: Message | None = None
@@ -79,23 +122,11 @@ class _Readiness:
             self.flags = msg
 
     def prearm(self) -> tuple[bool | None, str]:
-        """(True/False, detail), or (None, ...) when the autopilot does not report it."""
-        if self.sys_status is None:
-            return False, "no SYS_STATUS"
-        # common.xml MAV_SYS_STATUS_PREARM_CHECK: "Pre-arm check status. Always healthy
-        # when armed." PX4 (streams/SYS_STATUS.hpp) and ArduPilot (AP_Arming) both set it.
-        bit = mavlink.MAV_SYS_STATUS_PREARM_CHECK
-        if not self.sys_status.onboard_control_sensors_present & bit:
-            return None, "pre-arm state not reported in SYS_STATUS"
-        if self.sys_status.onboard_control_sensors_health & bit:
-            return True, "pre-arm checks pass"
-        return False, "pre-arm checks fail"
+        return prearm_verdict(self.sys_status)
 
     def estimator(self, flavour: str) -> tuple[bool, str]:
         if self.flags is not None:
-            ok, why = estimator_flags_ok(int(self.flags.flags), flavour)
-            name = self.flags.get_type()
-            return ok, f"{name} flags 0x{int(self.flags.flags):04x}" + (f": {why}" if why else "")
+            return flags_verdict(self.flags)
         if not self.flags_unsupported and flavour in _FLAGS_MESSAGE:
             return False, f"no {_FLAGS_MESSAGE[flavour]} yet"
         if self.sys_status is None:
@@ -116,8 +147,9 @@ async def check_readiness(
     """Estimator converged and pre-arm checks passing, waiting up to ``wait_s``.
 
     Asks for SYS_STATUS and the flavour's estimator flags with MAV_CMD_REQUEST_MESSAGE
-    every ``poll_period_s`` (ArduPilot streams nothing until asked; PX4 streams both
-    at 1 Hz), and reads whatever arrives.
+    (ArduPilot streams nothing until asked; PX4 streams both at 1 Hz), each until it
+    arrives or ``reply_timeout_s`` passes (:func:`~mavdq.preflight.common.ask_for`), then
+    reads whatever arrives for ``poll_period_s``, and again until ready or ``wait_s`` is up.
     """
     target = endpoint.require_target()
     state = _Readiness()
@@ -133,10 +165,18 @@ async def check_readiness(
 
     with endpoint.queue(*types, predicate=from_target(target)) as updates:
         while not ready():
-            await request_message(endpoint, profile, mavlink.MAVLINK_MSG_ID_SYS_STATUS, period)
+            with contextlib.suppress(CommandRejected):  # judged below as "no SYS_STATUS"
+                answer = (await ask_for(endpoint, profile, settings, "SYS_STATUS")).answer
+                if answer is not None:
+                    state.update(answer)
             if flags_name is not None and not state.flags_unsupported:
-                asked = await request_message(endpoint, profile, message_id(flags_name), period)
-                state.flags_unsupported = not asked and state.flags is None
+                try:
+                    answer = (await ask_for(endpoint, profile, settings, flags_name)).answer
+                except CommandRejected:
+                    state.flags_unsupported = state.flags is None
+                else:
+                    if answer is not None:
+                        state.update(answer)
             poll_end = loop.time() + period  # at least one period, even with wait_s = 0
             while not ready() and (remaining := poll_end - loop.time()) > 0:
                 try:

@@ -26,8 +26,13 @@ class PreflightSettings(BaseModel):
         float, Field(ge=0.0, description="wait this long for estimator and pre-arm, s")
     ]
     poll_period_s: Annotated[float, Field(gt=0.0, description="ask SYS_STATUS this often, s")]
-    version_timeout_s: Annotated[
-        float, Field(gt=0.0, description="wait this long for AUTOPILOT_VERSION, s")
+    reply_timeout_s: Annotated[
+        float,
+        Field(
+            gt=0.0,
+            description="wait this long for a message asked for (AUTOPILOT_VERSION, SYS_STATUS, "
+            "the estimator flags), asking again every link.command.timeout_s, s",
+        ),
     ]
     serial_max_utilisation: Annotated[
         float, Field(gt=0.0, le=1.0, description="fraction of baud/10 a serial link may carry")

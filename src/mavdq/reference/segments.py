@@ -18,7 +18,10 @@ ZERO: Vec3 = (0.0, 0.0, 0.0)
 
 
 class Segment(Protocol):
-    duration: float
+    @property
+    def duration(self) -> float:
+        """Seconds the segment lasts."""
+        ...
 
     def sample(self, t: float) -> Reference: ...
 

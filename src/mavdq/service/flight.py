@@ -1,79 +1,144 @@
-"""One flight over mavdq's own MAVLink link: connect, wait for the estimate, preflight,
-offboard, arm, fly the mission, land, disarm (the shared stages: :mod:`.stages`).
+"""The one flight sequence: connect, wait for the estimate, preflight, offboard, arm, fly
+the mission, land, disarm — with the hold-then-land finish, failsafes, recording and
+the outcome.
 
-Against a real autopilot or SITL it runs on the wall clock; against the built-in
-mock the same code runs on the mock's virtual clock (:mod:`.lockstep`). Only the
-endpoint and the setpoint sink differ.
+Whatever carries the MAVLink is a backend (:mod:`.backend`): mavdq's own link to SITL,
+a vehicle or the built-in mock in lockstep (:mod:`.backends.mavlink`), or MAVSDK
+(:mod:`.backends.mavsdk`). The sequence is written once, here.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import asyncio
+import contextlib
+import math
+from collections.abc import Awaitable, Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol, TypeVar
 
+from mavdq.config.schema import ControllerConfig
+from mavdq.control.base import Controller
 from mavdq.control.registry import make_controller
-from mavdq.control.types import RateSetpoint, Setpoint
+from mavdq.control.types import Reference, Setpoint
 from mavdq.errors import UserError
-from mavdq.link import AutopilotProfile, MavlinkEndpoint, profile_for, request_streams
-from mavdq.link.codec import mavlink
-from mavdq.link.profiles.base import is_armed
-from mavdq.preflight import all_go, load_preflight_settings, no_go, run_checks
-from mavdq.service import link_watch
-from mavdq.service.link_watch import LinkWatch
-from mavdq.service.loop import ControlLoop
+from mavdq.link.connection import ConnectionSpec
+from mavdq.link.errors import LinkError
+from mavdq.link.profiles.base import ParamProblem
+from mavdq.mission import CompiledMission, Mission, compile_mission
+from mavdq.service.backend import FlightBackend
+from mavdq.service.geofence import Fence, FenceGuard, Motion, fence_brake
+from mavdq.service.loop import ControlLoop, LoopMode, LoopStats, TickRecord
 from mavdq.service.recorder import FlightRecorder
-from mavdq.service.stages import (
-    FlightOutcome,
-    FlightPlan,
-    FlightUi,
-    MissionFlight,
-    SilentUi,
-)
-from mavdq.service.state import StateAssembler
+from mavdq.service.report import ErrorLog, axis_results, build_report, judge
+from mavdq.service.state import SAMPLE_FAILSAFES, StateAssembler
 
-__all__ = ["Flight", "FlightOutcome", "FlightPlan", "FlightUi", "SilentUi"]
-
-PREARM_BIT = mavlink.MAV_SYS_STATUS_PREARM_CHECK
-ESTIMATOR_READY_FLAGS = (
-    mavlink.ESTIMATOR_ATTITUDE
-    | mavlink.ESTIMATOR_VELOCITY_HORIZ
-    | mavlink.ESTIMATOR_POS_HORIZ_REL
-    | mavlink.ESTIMATOR_POS_VERT_ABS
-)
+_T = TypeVar("_T")
+AxisErrors = tuple[float, float, float, float]
+"""e_x, e_y, e_z (m) and e_ψ (degrees), as the progress line shows them"""
+MONITOR_PERIOD_S = 0.1
+"""The mission stage looks at lift-off, progress and failsafes this often."""
+ESTIMATE_COUNTDOWN_S = 5.0
+"""While waiting for the estimate, the countdown is shown at least this often."""
 
 
-class Flight(MissionFlight):
-    """The stages of a flight over one :class:`MavlinkEndpoint`."""
+class FlightUi(Protocol):
+    """What the flight tells the person watching (the CLI draws it; tests stay silent)."""
+
+    def status(self, text: str) -> None: ...
+
+    def progress(
+        self, mission_t: float, duration: float, phase: str, errors: AxisErrors
+    ) -> None: ...
+
+
+class SilentUi:
+    def status(self, text: str) -> None:
+        pass
+
+    def progress(
+        self, mission_t: float, duration: float, phase: str, errors: AxisErrors
+    ) -> None:
+        pass
+
+
+@dataclass
+class FlightPlan:
+    """Everything one flight needs besides the link."""
+
+    mission: Mission
+    mission_path: str
+    config: ControllerConfig
+    config_path: str
+    log_dir: Path
+    arm_allowed: bool
+    set_params: bool = False
+    forced_autopilot: str | None = None
+    builtin_mock: bool = False
+    controller: str = "paper"
+    """which registered controller flies (mavdq.control.registry)"""
+    connection: ConnectionSpec | None = None
+    """the parsed --connect string (a serial link adds the baud budget to preflight)"""
+    resume: bool = False
+    """--resume: after a link loss, re-enter offboard when the link returns (link_watch)"""
+    param_sets: tuple[tuple[str, float], ...] = ()
+    """--set-param NAME=VALUE: set (and confirm) before the parameter checks"""
+
+
+@dataclass
+class FlightOutcome:
+    report: dict[str, Any]
+    log_dir: Path
+    failsafes: list[str] = field(default_factory=list)
+
+    @property
+    def exit_code(self) -> int:
+        return 0 if self.report["passed"] else 1
+
+
+class Flight:
+    """One flight of ``plan`` through ``backend``; ``abort()`` asks for a controlled landing."""
 
     def __init__(
-        self,
-        plan: FlightPlan,
-        endpoint: MavlinkEndpoint,
-        *,
-        ui: FlightUi | None = None,
-        torque_sink: Callable[[Setpoint], None] | None = None,
+        self, plan: FlightPlan, backend: FlightBackend, ui: FlightUi | None = None
     ) -> None:
-        super().__init__(plan, ui)
-        self.endpoint = endpoint
-        self.torque_sink = torque_sink
-        self.profile: AutopilotProfile | None = None
-        self.link_watch: LinkWatch | None = None
-        self._silence_mark: tuple[float, int] | None = None
+        self.plan = plan
+        self.backend = backend
+        self.ui = ui or SilentUi()
+        self.failsafes: list[str] = []
+        self.errors = ErrorLog()
+        self.compiled: CompiledMission | None = None
+        self.loop: ControlLoop | None = None
+        self.flown = False
+        """True from arming on: a signal then lands the vehicle instead of cancelling"""
+        self._abort = asyncio.Event()
+        self._abort_reason = ""
+        self._takeover = asyncio.Event()
+        self._land_now = asyncio.Event()
+        self._link_down = asyncio.Event()
+        """set while the link is lost or after the autopilot rebooted (:mod:`.link_watch`)"""
+        self.fence: FenceGuard | None = None
+        """the mission's reference inside the geofence, once the mission stage began"""
+        self._brake = fence_brake(plan.config)
+        """the geofence brake's figures, derived before anything flies (tens of ms)"""
+        self._rejected_before: dict[str, int] = {}
+        """the state assembly's refusals when the mission stage began"""
+        self._noted: set[str] = set()
+
+    # --- the sequence -------------------------------------------------------------------
 
     async def run(self) -> FlightOutcome:
-        plan, endpoint = self.plan, self.endpoint
-        settings = plan.config.link
-        self.ui.status(f"waiting for an autopilot on {endpoint.name}")
-        target = await endpoint.wait_target(settings.target_timeout_s)
-        profile = profile_for(target.autopilot, settings, plan.forced_autopilot)
-        self.profile = profile
-        self.ui.status(f"connected: {profile.name} system {target.system}")
-        await self._check_params(profile)
-        await request_streams(profile.commands(endpoint), rate_hz=plan.config.loop_rate_hz)
+        plan, backend = self.plan, self.backend
+        self.ui.status(f"waiting for an autopilot on {backend.name}")
+        target = await backend.connect()
+        self.ui.status(f"connected: {target.profile} system {target.system}")
+        await self._check_params()
+        await backend.request_streams(plan.config.loop_rate_hz)
 
         controller = make_controller(
             plan.controller,
             plan.config,
-            tilt_compensation=profile.tilt_compensation_by_controller,
+            tilt_compensation=backend.tilt_compensation_by_controller,
         )
         state = StateAssembler(
             target.system, plan.config.samples, target_component=target.component
@@ -82,52 +147,39 @@ class Flight(MissionFlight):
             plan.log_dir / "flight.csv", controller, plan.config.flight.log_flush_period_s
         )
         await recorder.start()
-        loop = self._make_loop(controller, state, self._setpoint_sink(profile, target), recorder)
-        watch = self.link_watch = LinkWatch(
-            target.system,
-            target.component,
-            link_loss_s=plan.config.failsafe.link_loss_s,
-            reboot_drop_s=plan.config.samples.reboot_time_drop_s,
-            on_lost=self._link_lost,
-            commanding=lambda: loop.mode in ("flying", link_watch.RESUMING),
-        )
-        subscriptions = [
-            *watch.subscribe(endpoint),  # first: a reboot stops the loop before it sees one
-            endpoint.subscribe("ATTITUDE", loop.on_attitude),
-            endpoint.subscribe("LOCAL_POSITION_NED", loop.on_local_position),
-            endpoint.subscribe("HEARTBEAT", self._watch_mode),
-            # PX4 sends CURRENT_MODE on every change: a takeover seen at once, not at the
-            # next 1 Hz HEARTBEAT
-            endpoint.subscribe("CURRENT_MODE", self._watch_current_mode),
-        ]
-        flown = False
+        loop = self._make_loop(controller, state, backend.setpoint_sink(), recorder)
+        unsubscribe = backend.attach(loop, self)
         try:
             await self._wait_for_estimate(state)
-            await self._preflight(profile)
+            await backend.preflight(self)
             self._compile_from(state)
             loop.start()
-            self.ui.status(f"streaming setpoints; entering {profile.name} offboard mode")
-            await profile.enter_offboard(endpoint, loop.streaming)
+            self.ui.status(f"streaming setpoints; entering {target.profile} offboard mode")
+            await backend.enter_offboard(loop)
             self.ui.status("arming")
-            await profile.arm(endpoint)
-            flown = True
-            watch.start()
+            await backend.arm()
+            self.flown = True
+            backend.watch_link(True)
             await self._fly_mission(loop, state)
         finally:
-            await self._finish(loop, flown)
-            watch.stop()
-            for subscription in subscriptions:
-                subscription.cancel()
+            await self._finish(loop)
+            backend.watch_link(False)
+            for cancel in unsubscribe:
+                cancel()
             await recorder.close()
         return self._outcome(
             controller,
-            profile.name + (" (built-in mock)" if plan.builtin_mock else ""),
-            loop.stats,
-            {"link": _link_stats(endpoint), "link_watch": watch.summary()},
+            backend.autopilot_label(),
+            backend.loop_stats(loop),
+            backend.report_extra(loop),
         )
 
-    async def _check_params(self, profile: AutopilotProfile) -> None:
-        problems = await profile.check_params(self.endpoint)
+    async def _check_params(self) -> None:
+        if self.plan.param_sets:  # --set-param: what the pilot asked for, before mavdq's own
+            asked = [ParamProblem(n, math.nan, v, "--set-param") for n, v in self.plan.param_sets]
+            self.ui.status("setting " + ", ".join(f"{p.name}={p.fix_value:g}" for p in asked))
+            await self.backend.fix_params(asked)
+        problems = await self.backend.param_problems()
         if not problems:
             return
         if not self.plan.set_params:
@@ -136,157 +188,314 @@ class Flight(MissionFlight):
                 text += " (or pass --set-params to let mavdq set it)"
             raise UserError(text)
         self.ui.status("setting " + ", ".join(f"{p.name}={p.fix_value:g}" for p in problems))
-        await profile.fix_params(self.endpoint, problems)
+        await self.backend.fix_params(problems)
 
-    async def _preflight(self, profile: AutopilotProfile) -> None:
-        """``mavdq preflight``'s checks, before arming: any no-go stops the flight."""
-        settings = load_preflight_settings()
-        results = await run_checks(
-            self.endpoint,
-            profile,
-            self.plan.config,
-            measure_s=settings.measure_s,
-            settings=settings,
-            link=self.plan.connection,
-            estimator_wait_s=0.0,
-            progress=self.ui.status,
-            signing=self.endpoint.codec.signing,
+    # --- outside requests -------------------------------------------------------------
+
+    def abort(self, reason: str) -> None:
+        """Ctrl-C / SIGTERM: hold, then land (never an abrupt cut)."""
+        if not self._abort.is_set():
+            self._abort_reason = reason
+            self._abort.set()
+
+    def failsafe(self, text: str) -> None:
+        if text not in self.failsafes:
+            self.failsafes.append(text)
+            self.ui.status(f"failsafe: {text}")
+
+    def status(self, text: str) -> None:
+        self.ui.status(text)
+
+    # --- the stages -------------------------------------------------------------------
+
+    def _make_loop(
+        self,
+        controller: Controller,
+        state: StateAssembler,
+        sink: Callable[[Setpoint], None],
+        recorder: FlightRecorder,
+    ) -> ControlLoop:
+        loop = ControlLoop(
+            controller,
+            state,
+            sink,
+            telemetry_timeout_s=self.plan.config.failsafe.telemetry_timeout_s,
+            record=self._recording(recorder, state),
         )
-        if not all_go(results):
-            raise UserError(
-                "preflight no-go: " + "; ".join(f"{r.name}: {r.fix}" for r in no_go(results))
-            )
-        self.ui.status(f"preflight: all {len(results)} checks go")
+        loop.on_stale = self._on_stale
+        self.loop = loop
+        return loop
 
-    def _estimate_missing(self, state: StateAssembler) -> str:
-        """PX4 streams LOCAL_POSITION_NED before its estimate is valid, so its arrival is
-        not enough: ESTIMATOR_STATUS flags (PX4) and SYS_STATUS's pre-arm bit (both)
-        have the last word when the autopilot sends them."""
-        if state.position is None:
-            return "no LOCAL_POSITION_NED yet"
-        if state.attitude is None:
-            return "no ATTITUDE yet"
-        status = self.endpoint.latest("ESTIMATOR_STATUS")
-        if (
-            status is not None
-            and (status[0].flags & ESTIMATOR_READY_FLAGS) != ESTIMATOR_READY_FLAGS
-        ):
-            return "ESTIMATOR_STATUS not valid"
-        sys_status = self.endpoint.latest("SYS_STATUS")
-        if sys_status is not None:
-            msg = sys_status[0]
-            if msg.onboard_control_sensors_present & PREARM_BIT and not (
-                msg.onboard_control_sensors_health & PREARM_BIT
-            ):
-                return "pre-arm checks failing"
-        return ""
+    async def _wait_for_estimate(self, state: StateAssembler) -> None:
+        limit = self.plan.config.flight.estimate_timeout_s
+        clock = asyncio.get_running_loop()
+        deadline = clock.time() + limit
+        shown, shown_at = "", -math.inf
+        while missing := self.backend.estimate_missing(state):
+            remaining = deadline - clock.time()
+            if remaining <= 0:
+                raise UserError(
+                    f"no valid position estimate within {limit:g} s ({missing}); "
+                    "is the autopilot's estimator running? (flight.estimate_timeout_s)"
+                )
+            if missing != shown or clock.time() - shown_at >= ESTIMATE_COUNTDOWN_S:
+                self.ui.status(f"waiting for position estimate: {missing} ({remaining:.0f} s left)")
+                shown, shown_at = missing, clock.time()
+            await asyncio.sleep(min(0.5, remaining))
 
-    async def _land(self) -> None:
-        assert self.profile is not None
-        await self.profile.land(self.endpoint)
+    def _compile_from(self, state: StateAssembler) -> None:
+        """The mission, placed where the vehicle stands now; refuses to go further unarmed."""
+        origin = state.vehicle_state()
+        self.compiled = compile_mission(self.plan.mission, origin.position_ned, origin.euler[2])
+        if not self.plan.arm_allowed:
+            raise UserError("refusing to arm a vehicle that is not the built-in mock: pass --arm")
+
+    async def _fly_mission(self, loop: ControlLoop, state: StateAssembler) -> None:
+        """Fly the timeline until it ends, an abort, a takeover or a landing failsafe."""
+        compiled = self.compiled
+        assert compiled is not None
+        origin = compiled.timeline.sample(0.0)[1].position
+        origin_height = -origin[2]
+
+        def motion() -> Motion | None:
+            sample = state.position
+            return None if sample is None else (sample.values[:3], sample.values[3:6])
+
+        self.fence = FenceGuard(
+            Fence(self.plan.mission.geofence or self.plan.config.geofence, origin),
+            compiled.timeline.sample,
+            motion,
+            self._brake,
+        )
+        self._rejected_before = dict(state.rejections)
+        loop.fly(self.fence)  # compensators held until lift-off
+        airborne = False
+        liftoff = self.plan.config.flight.liftoff_height_m
+        self.ui.status(f"flying {self.plan.mission.name} ({compiled.duration:.0f} s)")
+        while loop.mission_time() < compiled.duration:
+            if self._abort.is_set() or self._takeover.is_set() or self._land_now.is_set():
+                return
+            if self._link_down.is_set() and not await self._resume_after_link_loss(loop):
+                return
+            self._watch_samples(state)
+            if self._fenced_too_long(loop):
+                return
+            height = -state.position.values[2] if state.position is not None else -math.inf
+            if not airborne and height - origin_height > liftoff:
+                airborne = True
+                loop.ground_hold = False
+            self._progress(loop)
+            await asyncio.sleep(MONITOR_PERIOD_S)
+
+    def _watch_samples(self, state: StateAssembler) -> None:
+        """Telemetry refused in flight: a failsafe line when it says something is wrong
+        with the vehicle or the link's members, a status line for duplicates and
+        reordered packets (a lossy link's normal, counted in the report)."""
+        for reason, count in state.rejections.items():
+            if count > self._rejected_before.get(reason, 0):
+                text = SAMPLE_FAILSAFES.get(reason)
+                if text is not None:
+                    self.failsafe(text)
+                elif reason not in self._noted:
+                    self._noted.add(reason)
+                    self.ui.status(f"telemetry: dropping {reason} samples (counted in the report)")
+
+    def _fenced_too_long(self, loop: ControlLoop) -> bool:
+        """Each geofence breach as a failsafe line; True (landing) once the mission has
+        pushed out of the fence for longer than ``land_after_s``."""
+        guard = self.fence
+        if guard is None:
+            return False
+        for line in guard.stats.events:
+            self.failsafe(line)
+        limit = guard.fence.config.land_after_s
+        if guard.pushing_for(loop.mission_time()) <= limit:
+            return False
+        self.failsafe(f"geofence: the mission kept pushing out for more than {limit:g} s: landing")
+        self._land_now.set()
+        return True
+
+    def _progress(self, loop: ControlLoop) -> None:
+        compiled = self.compiled
+        if compiled is None or not self.errors.errors:
+            return
+        t = loop.mission_time()
+        window = next((w for w in compiled.windows if t < w.end), compiled.windows[-1])
+        self.ui.progress(t, compiled.duration, window.name, self.errors.errors[-1])
+
+    async def _finish(self, loop: ControlLoop) -> None:
+        """Takeover or never flown: stop at once. Abort: hold, then land. Else land."""
+        if self._takeover.is_set() or not self.flown or self._link_down.is_set():
+            loop.stop()  # the pilot or the autopilot's failsafe has it, or we never flew
+            return
+        self._hold_here(loop)
+        if self._abort.is_set():
+            self.failsafe(f"{self._abort_reason}: holding, then landing")
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(
+                    self._takeover.wait(), self.plan.config.flight.hold_before_land_s
+                )
+            if self._takeover.is_set():
+                loop.stop()
+                return
+        self.ui.status("landing")
+        loop.land()  # our own mode change: not a pilot takeover
+        try:
+            landing = await self._while_linked(self.backend.land(), "landing")
+        finally:
+            loop.stop()
+        if landing is None:
+            return
+        limit = self.plan.config.flight.land_timeout_s
+        disarmed = await self._while_linked(self.backend.disarmed_within(limit), "landing")
+        if disarmed is None:
+            return
+        if disarmed[0]:
+            self.ui.status("landed and disarmed")
+        else:
+            self.failsafe(f"not disarmed within {limit:g} s of landing")
+
+    async def _while_linked(self, work: Awaitable[_T], what: str) -> tuple[_T] | None:
+        """``(result,)`` of ``work``, or None when the link is lost (or the autopilot
+        rebooted) first or the command fails: through a dead link nothing can be
+        commanded, so the autopilot's own failsafe has the vehicle."""
+        task = asyncio.ensure_future(work)
+        lost = asyncio.ensure_future(self._link_down.wait())
+        try:
+            await asyncio.wait({task, lost}, return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            lost.cancel()
+            if not task.done():
+                task.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await task
+        if task.cancelled():
+            return None  # the link went first; its failsafe is listed already
+        try:
+            return (task.result(),)
+        except LinkError as exc:
+            self.failsafe(f"{what} failed: {exc}; mavdq stopped commanding")
+            return None
+
+    def _hold_here(self, loop: ControlLoop) -> None:
+        state = loop.state
+        if state.position is None or state.attitude is None or loop.mode is not LoopMode.FLYING:
+            return
+        position = state.vehicle_state().position_ned
+        if self.fence is not None:  # never hold outside the geofence
+            position, _ = self.fence.fence.clamp(position, self.fence.fence.config.margin_m)
+        here = Reference(position=position, yaw=state.attitude.values[2])
+        loop.reference = lambda t: ("hold", here)
+
+    # --- what the backend reports (:class:`~.backend.FlightEvents`) ----------------------
+
+    def link_lost(self, text: str) -> None:
+        """No HEARTBEAT for link_loss_s, or the autopilot rebooted: stop commanding at once."""
+        self.failsafe(text)
+        if self.loop is not None:
+            self.loop.stop()
+        self._link_down.set()
 
     async def _resume_after_link_loss(self, loop: ControlLoop) -> bool:
-        watch, profile, compiled = self.link_watch, self.profile, self.compiled
-        if not self.plan.resume or watch is None or profile is None or compiled is None:
+        """True once offboard is re-entered after a link loss (``--resume``); False ends
+        the flight."""
+        if not self.plan.resume or self.compiled is None:
             return False
-        resumed = await link_watch.resume(
-            watch=watch,
-            endpoint=self.endpoint,
-            profile=profile,
-            loop=loop,
-            config=self.plan.config,
-            origin_down=compiled.timeline.sample(0.0)[1].position[2],
-            cancel=self._abort,
-            failsafe=self.failsafe,
-            status=self.ui.status,
-        )
+        origin_down = self.compiled.timeline.sample(0.0)[1].position[2]
+        resumed = await self.backend.resume_after_link_loss(loop, origin_down, self._abort, self)
         if resumed:
             self._link_down.clear()
         return resumed
 
-    def _link_silent(self, stale_for: float) -> bool:
-        count = self.endpoint.stats.packets_in
-        mark = self._silence_mark
-        if mark is None or stale_for < mark[0]:  # a new stale episode starts counting
-            self._silence_mark = (stale_for, count)
-            return True
-        self._silence_mark = (stale_for, mark[1])
-        return count == mark[1]
-
-    async def _disarmed_within(self, seconds: float) -> bool:
-        target = self.endpoint.require_target()
-        hb = self.endpoint.target_heartbeat
-        if hb is not None and not is_armed(hb[0]):
-            return True
-        try:
-            await self.endpoint.wait_message(
-                "HEARTBEAT",
-                seconds,
-                lambda m: m.get_srcSystem() == target.system and not is_armed(m),
-            )
-        except TimeoutError:
-            return False
-        return True
-
-    # --- callbacks from the link ----------------------------------------------------------
-
-    def _setpoint_sink(self, profile: AutopilotProfile, target) -> Callable[[Setpoint], None]:
-        endpoint = self.endpoint
-        if self.plan.config.input == "torque":
-            if self.torque_sink is None:
-                raise UserError(
-                    f"{self.plan.config_path}: input: torque flies only on the built-in mock's "
-                    "in-process torque input; use a rate-level config over MAVLink"
-                )
-            return self.torque_sink
-
-        encode = profile.encode_rate_setpoint
-        system, component = target.system, target.component
-
-        def send(setpoint: Setpoint) -> None:
-            assert isinstance(setpoint, RateSetpoint)
-            endpoint.send(
-                encode(
-                    setpoint.body_rates,
-                    setpoint.thrust,
-                    target_system=system,
-                    target_component=component,
-                    time_boot_ms=endpoint.time_boot_ms(),
-                )
-            )
-
-        return send
-
-    def _watch_mode(self, msg, _t: float) -> None:
-        target = self.endpoint.target
-        if self.profile is None or target is None or msg.get_srcSystem() != target.system:
+    def taken_over(self, mode_name: str) -> None:
+        """The autopilot left the offboard mode while we flew: hands off, at once."""
+        loop = self.loop
+        if loop is None or loop.mode is not LoopMode.FLYING:
             return
-        if not self.profile.is_offboard_mode(msg):
-            self._taken_over(self.profile.decode_mode(msg))
+        self.failsafe(
+            f"pilot takeover: autopilot switched to {mode_name}; mavdq stopped sending setpoints"
+        )
+        loop.stop()
+        self._takeover.set()
 
-    def _watch_current_mode(self, msg, t: float) -> None:
-        """CURRENT_MODE (development.xml) carries HEARTBEAT's custom_mode word."""
-        self._watch_mode(_ModeOf(msg), t)
+    # --- callbacks ----------------------------------------------------------------------
 
+    def _recording(
+        self, recorder: FlightRecorder, state: StateAssembler
+    ) -> Callable[[TickRecord], None]:
+        errors = self.errors
 
-class _ModeOf:
-    """A CURRENT_MODE read as the mode fields of a HEARTBEAT (custom mode by definition)."""
+        def record(tick: TickRecord) -> None:
+            vehicle = state.vehicle_state() if state.complete else None
+            recorder.observe_state(vehicle)
+            recorder(tick)
+            if tick.reference is not None and vehicle is not None:
+                errors.add(
+                    tick.mission_t,
+                    vehicle.position_ned,
+                    tick.reference.position,
+                    vehicle.euler[2],
+                    tick.reference.yaw,
+                )
 
-    base_mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        return record
 
-    def __init__(self, msg) -> None:
-        self.custom_mode: int = msg.custom_mode
-        self.get_srcSystem = msg.get_srcSystem
+    def _on_stale(self, stale_for: float) -> None:
+        failsafe = self.plan.config.failsafe
+        self.failsafe(
+            f"stale telemetry (> {failsafe.telemetry_timeout_s:g} s): compensators held, "
+            "levelling at hover thrust"
+        )
+        silent = self.backend.link_silent(stale_for)
+        if stale_for > failsafe.stale_land_after_s and not self._land_now.is_set():
+            if silent:
+                self.failsafe(
+                    "telemetry stale and nothing heard from the autopilot: a link loss, "
+                    f"not landing (link-loss failsafe after {failsafe.link_loss_s:g} s)"
+                )
+                return
+            self.failsafe(
+                f"telemetry stale for more than {failsafe.stale_land_after_s:g} s: landing"
+            )
+            self._land_now.set()
 
+    # --- the outcome ----------------------------------------------------------------------
 
-def _link_stats(endpoint: MavlinkEndpoint) -> dict[str, int]:
-    stats = endpoint.stats
-    return {
-        "packets_in": stats.packets_in,
-        "packets_out": stats.packets_out,
-        "parse_errors": stats.parse_errors,
-        "seq_drops": stats.seq_drops,
-        "seq_duplicates": stats.seq_duplicates,
-        "unsigned_rejected": stats.unsigned_rejected,
-        "bad_signatures": stats.bad_signatures,
-    }
+    def _safety_report(self) -> dict[str, Any]:
+        """What the sample checks and the geofence did, for the report."""
+        extra: dict[str, Any] = {}
+        if self.loop is not None:
+            refused = self.loop.stats.refused_ticks
+            extra["samples"] = {**self.loop.state.counts(), "controller_refused_ticks": refused}
+        if self.fence is not None:
+            extra["geofence"] = self.fence.report()
+        return extra
+
+    def _outcome(
+        self,
+        controller: Controller,
+        autopilot: str,
+        loop_stats: LoopStats,
+        extra: dict[str, Any],
+    ) -> FlightOutcome:
+        compiled = self.compiled
+        assert compiled is not None
+        results = axis_results(self.errors, compiled)
+        misses = judge(results, compiled)
+        t = self.errors.t
+        if not (t and t[-1] >= compiled.duration - 2 * controller.dt):
+            misses.append("mission not completed")
+        report = build_report(
+            mission=self.plan.mission.name,
+            config=self.plan.config.name,
+            autopilot=autopilot,
+            passed=not misses and not self.failsafes,
+            duration_s=t[-1] if t else 0.0,
+            results=results,
+            loop_stats=loop_stats,
+            rate_hz=self.plan.config.loop_rate_hz,
+            failsafes=self.failsafes,
+            misses=misses,
+            extra={**extra, **self._safety_report(), "log_dir": str(self.plan.log_dir)},
+        )
+        return FlightOutcome(report, self.plan.log_dir, self.failsafes)

@@ -1,11 +1,15 @@
 """Link-loss watchdog and reboot detector: when the autopilot goes silent or restarts
-mid-flight, mavdq stops commanding and lets the autopilot's own failsafe act (issue 5).
+mid-flight, mavdq stops commanding and lets the autopilot's own failsafe act.
 
 * **Link loss**: no HEARTBEAT from the target for ``failsafe.link_loss_s`` (3 s by
   default, the silence after which MAVSDK drops a system). A timer that each HEARTBEAT
-  re-arms fires it; nothing polls. mavdq's setpoints stop reaching the vehicle as well,
-  so PX4 leaves OFFBOARD once the newest setpoint is older than COM_OF_LOSS_T (the
-  profile keeps it at most 2 s, below link_loss_s) and takes its COM_OBL_RC_ACT fallback
+  re-arms fires it; nothing polls. A HEARTBEAT a period late is asked for
+  (MAV_CMD_REQUEST_MESSAGE, :func:`~mavdq.link.requests.request_message`) until one comes:
+  on a lossy link three 1 Hz HEARTBEATs in a row are lost often enough (at 30 % loss
+  once in about 40 windows) to end a flight whose telemetry still flows. After a loss
+  mavdq's setpoints stop reaching the vehicle as well, so PX4 leaves OFFBOARD once the
+  newest setpoint is older than COM_OF_LOSS_T (the profile keeps it at most 2 s, below
+  link_loss_s) and takes its COM_OBL_RC_ACT fallback
   (PX4 src/modules/commander/failsafe/failsafe.cpp ``fromOffboardLossActParam``);
   ArduPilot levels and holds altitude after GUID_TIMEOUT (ArduCopter/mode_guided.cpp
   ``angle_control_run``).
@@ -27,7 +31,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import math
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -45,9 +49,6 @@ RESUMABLE_MODES = {
     "ardupilot": frozenset({"GUIDED", "GUIDED_NOGPS"}),
 }
 """Modes a link loss alone explains (module docstring); anything else is a takeover."""
-RESUMING = "resuming"
-"""ControlLoop mode while offboard is re-entered: setpoints flow, a non-offboard
-HEARTBEAT is not a takeover yet."""
 
 
 @dataclass(slots=True)
@@ -78,6 +79,8 @@ class LinkWatch:
         reboot_drop_s: float,
         on_lost: Callable[[str], None],
         commanding: Callable[[], bool],
+        ask_heartbeat: Callable[[float], Awaitable[object]] | None = None,
+        ask_after_s: float = math.inf,
     ) -> None:
         self.system = system
         self.component = component
@@ -92,6 +95,11 @@ class LinkWatch:
         self._loop = asyncio.get_running_loop()
         self._watching = False
         self._timer: asyncio.TimerHandle | None = None
+        self._ask_heartbeat = ask_heartbeat
+        """``ask_heartbeat(timeout_s)`` asks for a HEARTBEAT until one comes or timeout_s"""
+        self._ask_after_s = ask_after_s
+        self._ask_timer: asyncio.TimerHandle | None = None
+        self._asking: asyncio.Task[None] | None = None
         self._last_heartbeat: float | None = None
         self._newest_boot_ms: int | None = None
         self._returned = asyncio.Event()
@@ -113,6 +121,7 @@ class LinkWatch:
         if self._timer is not None:
             self._timer.cancel()
             self._timer = None
+        self._stop_asking()
 
     def summary(self) -> dict[str, Any]:
         out = asdict(self.stats)
@@ -169,12 +178,39 @@ class LinkWatch:
         if self._timer is not None:
             self._timer.cancel()
         self._timer = self._loop.call_at(t + self.link_loss_s, self._expired)
+        if self._ask_timer is not None:  # (a request under way ends with this HEARTBEAT)
+            self._ask_timer.cancel()
+            self._ask_timer = None
+        if self._ask_heartbeat is not None and self._ask_after_s < self.link_loss_s:
+            self._ask_timer = self._loop.call_at(t + self._ask_after_s, self._start_asking)
+
+    def _start_asking(self) -> None:
+        """The HEARTBEAT is late: ask for it until it comes or the loss would be declared."""
+        self._ask_timer = None
+        if not self._watching or self.lost or self._ask_heartbeat is None:
+            return
+        ask, within = self._ask_heartbeat, self.link_loss_s - self._ask_after_s
+
+        async def asking() -> None:
+            with contextlib.suppress(LinkError):  # refused: the watchdog decides as before
+                await ask(within)
+
+        self._asking = self._loop.create_task(asking(), name="asking for a HEARTBEAT")
+
+    def _stop_asking(self) -> None:
+        if self._ask_timer is not None:
+            self._ask_timer.cancel()
+            self._ask_timer = None
+        if self._asking is not None:
+            self._asking.cancel()
+            self._asking = None
 
     def _expired(self) -> None:
         self._timer = None
         if not self._watching or self.lost:
             return
         self.lost = True
+        self._stop_asking()
         self._returned.clear()
         self.stats.losses += 1
         self._trip(
@@ -197,7 +233,8 @@ class LinkWatch:
         finally:
             for task in (back, stop):
                 task.cancel()
-        return not self.lost and not cancel.is_set()
+        # (a HEARTBEAT may have cleared ``lost`` meanwhile; mypy keeps it narrowed to True)
+        return not self.lost and not cancel.is_set()  # type: ignore[unreachable]
 
 
 # --- --resume --------------------------------------------------------------------------
@@ -284,11 +321,7 @@ async def resume(
     if reason:
         failsafe(f"link returned after {silence:.1f} s; not resuming: {reason}")
         return False
-    reference = loop.reference
-    assert reference is not None
-    loop.controller.reset(loop.state.vehicle_state(), reference(loop.mission_time())[1])
-    loop.mode = RESUMING
-    loop.start()
+    loop.resume()  # setpoints flow; a non-offboard HEARTBEAT is not a takeover yet
     ready = asyncio.Event()
     flowing = asyncio.ensure_future(_setpoints_flowing(loop, 0.5, ready))
     try:
@@ -301,10 +334,9 @@ async def resume(
         flowing.cancel()
         with contextlib.suppress(asyncio.CancelledError):
             await flowing
-    if watch.lost or loop.mode != RESUMING:
+    if watch.lost or not loop.resumed():
         loop.stop()
         return False  # lost again, or a takeover or reboot while re-entering
-    loop.mode = "flying"
     watch.stats.resumes += 1
     failsafe(f"link returned after {silence:.1f} s: re-entered {profile.name} offboard (--resume)")
     return True

@@ -13,10 +13,18 @@ from __future__ import annotations
 import asyncio
 import selectors
 import time
-from collections.abc import Callable
-from typing import Any
+from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING, Any, TypeVar, TypeVarTuple
 
 from mavdq.sim.lockstep import LockstepMock
+
+if TYPE_CHECKING:
+    from concurrent.futures import Executor
+
+    from _typeshed import FileDescriptorLike
+
+_T = TypeVar("_T")
+_Ts = TypeVarTuple("_Ts")
 
 IDLE_ADVANCE_S = 0.05
 """With nothing scheduled, run the simulation this far ahead before looking again."""
@@ -63,13 +71,15 @@ class _SimulatingSelector(selectors.BaseSelector):
         self._virtual0 = transport.mock.now
         self.in_flight = 0
 
-    def register(self, fileobj: Any, events: int, data: Any = None) -> selectors.SelectorKey:
+    def register(
+        self, fileobj: FileDescriptorLike, events: int, data: Any = None
+    ) -> selectors.SelectorKey:
         return self._real.register(fileobj, events, data)
 
-    def unregister(self, fileobj: Any) -> selectors.SelectorKey:
+    def unregister(self, fileobj: FileDescriptorLike) -> selectors.SelectorKey:
         return self._real.unregister(fileobj)
 
-    def get_map(self) -> Any:
+    def get_map(self) -> Mapping[FileDescriptorLike, selectors.SelectorKey]:
         return self._real.get_map()
 
     def select(self, timeout: float | None = None) -> list[tuple[selectors.SelectorKey, int]]:
@@ -104,11 +114,16 @@ class VirtualTimeEventLoop(asyncio.SelectorEventLoop):
     def time(self) -> float:
         return self.lockstep_transport.mock.now
 
-    def run_in_executor(self, executor: Any, func: Callable[..., Any], *args: Any) -> Any:
+    def run_in_executor(
+        self,
+        executor: Executor | None,
+        func: Callable[[*_Ts], _T],
+        *args: *_Ts,
+    ) -> asyncio.Future[_T]:
         future = super().run_in_executor(executor, func, *args)
         self._simulating.in_flight += 1
 
-        def done(_: Any) -> None:
+        def done(_: asyncio.Future[_T]) -> None:
             self._simulating.in_flight -= 1
 
         future.add_done_callback(done)

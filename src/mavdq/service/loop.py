@@ -5,7 +5,14 @@ requested at the loop rate), synchronously in the link's reader: state →
 reference → controller → ``SET_ATTITUDE_TARGET``, with no task switch in between.
 A deadline timer fires it anyway when that sample is late (using the last
 state, counted as a late tick). A tick that computes longer than one period is
-an overrun; none is skipped silently.
+an overrun; none is skipped silently. Python's garbage collection runs just
+after the setpoint left (:class:`IdleCollector`), not in the middle of a tick.
+
+``latency_ms_*`` in the report (:attr:`LoopStats.latency_ns`) spans the loop's own
+share: from the ATTITUDE handed to :meth:`ControlLoop.on_attitude` (the link has
+read and parsed it) to the setpoint handed to the socket. The socket, the event
+loop and the parser before it are not in it: benchmarks/bench_wire_latency.py
+measures the whole span from outside, on the wire.
 
 The loop knows nothing of MAVLink framing or of the mission's phases: the
 flight gives it a reference function and a setpoint sink.
@@ -14,21 +21,48 @@ flight gives it a reference function and a setpoint sink.
 from __future__ import annotations
 
 import asyncio
+import gc
 import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from math import radians
+from enum import StrEnum
+from typing import TYPE_CHECKING
 
 from mavdq.control.base import Controller
-from mavdq.control.types import RateSetpoint, Reference, Setpoint, TorqueSetpoint
-from mavdq.model.channel_model import GRAVITY
+from mavdq.control.types import Reference, Setpoint
 from mavdq.service.state import StateAssembler
+
+if TYPE_CHECKING:
+    from mavdq.link.endpoint import Message
+    from mavdq.link.mavsdk.messages import AttitudeSample, PositionSample
 
 DEADLINE_PERIODS = 1.5
 """A tick is due this many periods after the last one even without fresh ATTITUDE."""
 EARLY_FRACTION = 0.5
 """ATTITUDE that arrives sooner than this fraction of a period after a tick waits."""
+LATENCY_SPAN = (
+    "ATTITUDE handed to the control loop (after the link's socket read and parse) -> "
+    "SET_ATTITUDE_TARGET handed to the socket"
+)
+"""What ``latency_ns`` measures, in words, for the report."""
+
+
+class LoopMode(StrEnum):
+    """What the loop sends; the value is the flight log's ``phase`` outside the mission."""
+
+    IDLE = "idle"
+    """the controller's idle setpoint (PX4 needs a stream before OFFBOARD)"""
+    FLYING = "flying"
+    """the controller against the mission's reference"""
+    RESUMING = "resuming"
+    """flying while offboard is re-entered after a link loss: a non-offboard mode is not
+    a takeover yet"""
+    LANDING = "landing"
+    """flying while mavdq itself hands over to the autopilot's landing: the mode change
+    that follows is mavdq's own, not a pilot's"""
+    STOPPED = "stopped"
+    """nothing at all (pilot takeover, link loss, landing handed over)"""
 
 
 @dataclass
@@ -41,6 +75,8 @@ class LoopStats:
     """ticks whose state or reference the controller refused as non-finite"""
     compute_ns: list[int] = field(default_factory=list)
     latency_ns: list[int] = field(default_factory=list)
+    """per ATTITUDE-driven tick: the span :data:`LATENCY_SPAN` names"""
+    latency_span: str = LATENCY_SPAN
     first_tick: float | None = None
     last_tick: float | None = None
 
@@ -68,13 +104,47 @@ ReferenceSource = Callable[[float], tuple[str, Reference]]
 SetpointSink = Callable[[Setpoint], None]
 
 
+class IdleCollector:
+    """Python's cyclic garbage collection, moved to the slot just after a setpoint left.
+
+    Left alone, the collector starts inside whichever allocation crosses its threshold:
+    in flight, often between an ATTITUDE and the setpoint that answers it (about 70 µs
+    for the youngest generation, some 15 times a second, measured). After the send the
+    next ATTITUDE is most of a period away, so a collection that is half due runs there,
+    of the generation CPython would pick. While flying, the objects of the set-up are
+    frozen (``gc.freeze``): a full collection then skips them instead of taking 13 ms.
+    """
+
+    def __init__(self) -> None:
+        self._frozen = False
+
+    def start(self) -> None:
+        if not self._frozen:
+            gc.freeze()
+            self._frozen = True
+
+    def stop(self) -> None:
+        if self._frozen:
+            gc.unfreeze()
+            self._frozen = False
+
+    def __call__(self) -> None:
+        count0, count1, count2 = gc.get_count()
+        threshold0, threshold1, threshold2 = gc.get_threshold()
+        if count0 < threshold0 // 2 or not gc.isenabled():
+            return
+        if count2 > threshold2 and self._frozen:
+            gc.collect(2)
+        else:
+            gc.collect(1 if count1 > threshold1 else 0)
+
+
 class ControlLoop:
     """Runs the controller on each completed state; sends what it computes.
 
-    Modes: ``idle`` streams a neutral setpoint (PX4 needs a stream before
-    OFFBOARD), ``flying`` runs the controller against ``reference``, ``landing``
-    does the same while mavdq itself hands over to the autopilot's landing,
-    ``stopped`` sends nothing at all (pilot takeover, link loss, landing handed over).
+    The mode (:class:`LoopMode`) changes only through the loop's own methods: ``fly``
+    (from idle), ``land``, ``stop``, and ``resume`` / ``resumed`` around re-entering
+    offboard after a link loss.
     """
 
     def __init__(
@@ -93,7 +163,7 @@ class ControlLoop:
         self.telemetry_timeout_s = telemetry_timeout_s
         self.record = record
         self.stats = LoopStats()
-        self.mode = "idle"
+        self._mode = LoopMode.IDLE
         self.reference: ReferenceSource | None = None
         self.mission_start = 0.0
         self.stale_since: float | None = None
@@ -106,27 +176,41 @@ class ControlLoop:
         self._deadline: asyncio.TimerHandle | None = None
         self._last_tick = -math.inf
         self._stream_ticks_needed = max(1, round(0.5 / self.period))
-        self._idle = self._neutral_setpoint(level=None)
+        self._idle = controller.idle_setpoint()
+        self._early_s = EARLY_FRACTION * self.period
+        self._overrun_ns = self.period * 1e9
+        self._collect = IdleCollector()
 
     # --- wiring -----------------------------------------------------------------
 
-    def on_attitude(self, msg, arrival: float) -> None:
+    def on_attitude(self, msg: Message | AttitudeSample, arrival: float) -> None:
         arrived_ns = time.perf_counter_ns()
         if not self.state.on_attitude(msg, arrival):
             return
         now = self._loop.time()
-        if now - self._last_tick >= EARLY_FRACTION * self.period:
+        if now - self._last_tick >= self._early_s:
             self._tick(now, arrived_ns, late=False)
 
-    def on_local_position(self, msg, arrival: float) -> None:
+    def on_local_position(self, msg: Message | PositionSample, arrival: float) -> None:
         self.state.on_local_position(msg, arrival)
 
     def start(self) -> None:
+        self._collect.start()
         self._schedule_deadline(self._loop.time())
+
+    @property
+    def mode(self) -> LoopMode:
+        return self._mode
+
+    @property
+    def commanding(self) -> bool:
+        """mavdq flies the vehicle right now (a disarm is a failsafe, not a landing's end)."""
+        return self._mode in (LoopMode.FLYING, LoopMode.RESUMING)
 
     def stop(self) -> None:
         """Send nothing more (the autopilot's own logic takes over)."""
-        self.mode = "stopped"
+        self._mode = LoopMode.STOPPED
+        self._collect.stop()
         if self._deadline is not None:
             self._deadline.cancel()
             self._deadline = None
@@ -138,7 +222,28 @@ class ControlLoop:
         if self.state.complete:
             self.controller.reset(self.state.vehicle_state(), reference(0.0)[1])
         self.ground_hold = True
-        self.mode = "flying"
+        self._mode = LoopMode.FLYING
+
+    def land(self) -> None:
+        """Keep flying while mavdq hands the vehicle to the autopilot's landing."""
+        if self._mode is not LoopMode.STOPPED:
+            self._mode = LoopMode.LANDING
+
+    def resume(self) -> None:
+        """After a link loss (the loop stopped): fly the same reference again from the
+        current state, compensators at steady state, while offboard is re-entered."""
+        assert self.reference is not None, "resume() before fly()"
+        self.controller.reset(self.state.vehicle_state(), self.reference(self.mission_time())[1])
+        self._mode = LoopMode.RESUMING
+        self.start()
+
+    def resumed(self) -> bool:
+        """Offboard is back: flying as before. False when something stopped the loop (or
+        took it out of resuming) meanwhile."""
+        if self._mode is not LoopMode.RESUMING:
+            return False
+        self._mode = LoopMode.FLYING
+        return True
 
     @property
     def ground_hold(self) -> bool:
@@ -164,19 +269,20 @@ class ControlLoop:
 
     def _late_tick(self) -> None:
         self._deadline = None
-        if self.mode != "stopped":
+        if self._mode is not LoopMode.STOPPED:
             self._tick(self._loop.time(), time.perf_counter_ns(), late=True)
 
     def _tick(self, now: float, arrived_ns: int, *, late: bool) -> None:
-        if self.mode == "stopped":
+        mode = self._mode
+        if mode is LoopMode.STOPPED:
             return
         stats = self.stats
         started_ns = time.perf_counter_ns()
-        stale = self.mode != "idle" and self.state.age(now) > self.telemetry_timeout_s
+        stale = mode is not LoopMode.IDLE and self.state.age(now) > self.telemetry_timeout_s
         reference: Reference | None = None
-        phase = self.mode
+        phase: str = mode.value
         mission_t = now - self.mission_start
-        if self.mode == "idle":
+        if mode is LoopMode.IDLE:
             setpoint = self._idle
         elif stale:
             setpoint = self._stale_setpoint(now)
@@ -201,7 +307,7 @@ class ControlLoop:
         stats.ticks += 1
         stats.late_ticks += late
         stats.stale_ticks += stale
-        stats.overruns += compute > self.period * 1e9
+        stats.overruns += compute > self._overrun_ns
         stats.compute_ns.append(compute)
         if not late:
             stats.latency_ns.append(done_ns - arrived_ns)
@@ -214,6 +320,7 @@ class ControlLoop:
         self._schedule_deadline(now)
         if self.record is not None:
             self.record(TickRecord(now, mission_t, phase, late, stale, reference, setpoint))
+        self._collect()
 
     # --- failsafe setpoints -------------------------------------------------------
 
@@ -227,20 +334,5 @@ class ControlLoop:
         attitude = self.state.attitude
         # No attitude at all (dropped at an autopilot reboot): level means zero rates, and
         # never the idle setpoint's zero thrust in the air.
-        level = attitude.values[:2] if attitude is not None else (0.0, 0.0)
-        return self._neutral_setpoint(level)
-
-    def _neutral_setpoint(self, level: tuple[float, ...] | None) -> Setpoint:
-        """No thrust when idle (``level`` None); hover thrust and a pull to level otherwise."""
-        config = self.controller.config
-        if config.input == "rate":
-            if level is None:
-                return RateSetpoint((0.0, 0.0, 0.0), 0.0)
-            gain = config.limits.tilt_rate_gain
-            limit = radians(config.limits.roll_pitch_rate_dps)
-            p = max(-limit, min(limit, -gain * level[0]))
-            q = max(-limit, min(limit, -gain * level[1]))
-            return RateSetpoint((p, q, 0.0), config.channels.z.model.hover_thrust)
-        if level is None:
-            return TorqueSetpoint((0.0, 0.0, 0.0), 0.0)
-        return TorqueSetpoint((0.0, 0.0, 0.0), config.torque_output.mass_kg * GRAVITY)
+        level = (attitude.values[0], attitude.values[1]) if attitude is not None else (0.0, 0.0)
+        return self.controller.level_setpoint(*level)

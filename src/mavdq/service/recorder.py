@@ -1,10 +1,13 @@
 """The flight log: one CSV row per tick, written through aiofiles off the control path.
 
 Rows are kept as tuples in the tick (no formatting on the hot path) and a
-background task formats and writes them every ``flush_period_s``; close()
-writes the rest, so an interrupted flight loses at most one flush period.
+background task formats and writes them every ``flush_period_s``, a few rows
+between two looks at the socket; close() writes the rest, so an interrupted
+flight loses at most one flush period.
 Columns: time, phase, state, reference, errors, u_N and u_R per channel,
-setpoint, and the tick's flags (DESIGN §5).
+setpoint, and the tick's flags (DESIGN §5), then the controller's own
+``log_columns``. Everything it reads of the controller is the contract of
+:mod:`mavdq.control.base`.
 """
 
 from __future__ import annotations
@@ -12,19 +15,22 @@ from __future__ import annotations
 import asyncio
 import contextlib
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import aiofiles
 
-from mavdq.control.base import Controller
+from mavdq.control.base import ERROR_STATE_SIZES, Controller
 from mavdq.control.types import RateSetpoint, VehicleState
 from mavdq.model.channel_model import CHANNELS
 from mavdq.service.loop import TickRecord
 
-_ERROR_COLUMNS = (
-    [f"e_x{i}" for i in range(1, 5)]
-    + [f"e_y{i}" for i in range(1, 5)]
-    + ["e_yaw1", "e_yaw2", "e_z1", "e_z2"]
-)
+if TYPE_CHECKING:
+    from aiofiles.threadpool.text import AsyncTextIOWrapper
+
+Row = tuple[object, ...]
+"""one line of flight.csv, unformatted"""
+
+_ERROR_COLUMNS = [f"e_{ch}{i}" for ch in CHANNELS for i in range(1, ERROR_STATE_SIZES[ch] + 1)]
 COLUMNS = (
     ["t", "mission_t", "phase", "late", "stale"]
     + ["x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "p", "q", "r"]
@@ -35,7 +41,11 @@ COLUMNS = (
     + [f"uR_{ch}" for ch in CHANNELS]
     + ["sp_p", "sp_q", "sp_r", "sp_thrust", "sp_tx", "sp_ty", "sp_tz", "sp_lift_n"]
 )
-_NAN4 = (float("nan"),) * 4
+_NAN4: tuple[float, ...] = (float("nan"),) * 4
+FORMAT_CHUNK_ROWS = 8
+"""Rows formatted at a time before the event loop may read the socket again: half a
+second of rows formatted at once held it for 2-3 ms (measured in flight), and the
+telemetry that arrived meanwhile waited for it."""
 
 
 class FlightRecorder:
@@ -46,15 +56,17 @@ class FlightRecorder:
         self.controller = controller
         self.flush_period_s = flush_period_s
         self.rows_written = 0
-        self._rows: list[tuple] = []
-        self._file = None
+        self._rows: list[Row] = []
+        self._file: AsyncTextIOWrapper | None = None
         self._task: asyncio.Task[None] | None = None
         self._state: VehicleState | None = None
+        self.columns = (*COLUMNS, *controller.log_columns)
+        self._no_extra = (float("nan"),) * len(controller.log_columns)
 
     async def start(self) -> FlightRecorder:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = await aiofiles.open(self.path, "w", encoding="utf-8")
-        await self._file.write(",".join(COLUMNS) + "\n")
+        await self._file.write(",".join(self.columns) + "\n")
         self._task = asyncio.create_task(self._flush_loop(), name="flight log")
         return self
 
@@ -71,14 +83,16 @@ class FlightRecorder:
         ref = tick.reference
         r = (*ref.position, ref.yaw) if ref is not None else _NAN4
         if tick.phase in ("idle",) or ref is None:
-            errors: tuple = (float("nan"),) * len(_ERROR_COLUMNS)
+            errors: tuple[float, ...] = (float("nan"),) * len(_ERROR_COLUMNS)
             u = uN = uR = _NAN4
+            extra = self._no_extra
         else:
             status = self.controller.status()
             errors = tuple(v for ch in CHANNELS for v in status.errors[ch])
             u = tuple(status.channels[ch].u for ch in CHANNELS)
             uN = tuple(status.channels[ch].u_N for ch in CHANNELS)
             uR = tuple(status.channels[ch].u_R for ch in CHANNELS)
+            extra = status.extra
         sp = tick.setpoint
         if isinstance(sp, RateSetpoint):
             spv = (*sp.body_rates, sp.thrust, *_NAN4)
@@ -98,14 +112,29 @@ class FlightRecorder:
                 *uN,
                 *uR,
                 *spv,
+                *extra,
             )
         )
 
-    async def flush(self) -> None:
+    async def flush(self, *, yielding: bool = True) -> None:
+        """Format and write the rows collected so far; ``yielding`` lets the event loop
+        run between every :data:`FORMAT_CHUNK_ROWS` rows (not needed once the flight is
+        over)."""
         if self._file is None or not self._rows:
             return
         rows, self._rows = self._rows, []
-        text = "".join(",".join(map(_cell, row)) + "\n" for row in rows)
+        if yielding:
+            chunks = []
+            try:
+                for start in range(0, len(rows), FORMAT_CHUNK_ROWS):
+                    chunks.append(_lines(rows[start : start + FORMAT_CHUNK_ROWS]))
+                    await asyncio.sleep(0)  # a datagram that arrived meanwhile goes first
+            except asyncio.CancelledError:
+                self._rows[:0] = rows  # close() cancelled us: it writes them
+                raise
+            text = "".join(chunks)
+        else:
+            text = _lines(rows)
         await self._file.write(text)
         await self._file.flush()
         self.rows_written += len(rows)
@@ -121,10 +150,14 @@ class FlightRecorder:
             with contextlib.suppress(asyncio.CancelledError):
                 await self._task
             self._task = None
-        await self.flush()
+        await self.flush(yielding=False)
         if self._file is not None:
             await self._file.close()
             self._file = None
+
+
+def _lines(rows: list[Row]) -> str:
+    return "".join(",".join(map(_cell, row)) + "\n" for row in rows)
 
 
 def _cell(value: object) -> str:

@@ -3,18 +3,27 @@
 Errors are position minus reference in NED with z counted up (x north, y east,
 z up), yaw in degrees. ``rms`` and ``max_abs`` cover every phase after take-off;
 ``steady_max_abs`` covers each phase after its settle time.
+
+``loop.latency_ms_p50/p99`` is the span ``loop.latency_span`` names: with mavdq's own
+link, from the ATTITUDE handed to the control loop (already read from the socket and
+parsed) to the setpoint handed to the socket. It leaves out the socket, the event loop
+and the parser; benchmarks/bench_wire_latency.py measures the whole span on the wire.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from mavdq.mission import CompiledMission
 from mavdq.mission.schema import AxisBounds
+
+if TYPE_CHECKING:
+    from mavdq.control.types import Vec3
+    from mavdq.service.loop import LoopStats
 
 AXES = ("x", "y", "z", "yaw")
 
@@ -26,7 +35,9 @@ class ErrorLog:
     t: list[float] = field(default_factory=list)
     errors: list[tuple[float, float, float, float]] = field(default_factory=list)
 
-    def add(self, t: float, position_ned, reference_ned, yaw: float, ref_yaw: float) -> None:
+    def add(
+        self, t: float, position_ned: Vec3, reference_ned: Vec3, yaw: float, ref_yaw: float
+    ) -> None:
         yaw_error = (yaw - ref_yaw + math.pi) % (2 * math.pi) - math.pi
         self.errors.append(
             (
@@ -101,7 +112,7 @@ def build_report(
     passed: bool,
     duration_s: float,
     results: dict[str, AxisResult],
-    loop_stats,
+    loop_stats: LoopStats,
     rate_hz: float,
     failsafes: list[str],
     misses: list[str],
@@ -127,6 +138,7 @@ def build_report(
             "tick_compute_us_p50": percentile_ms(loop_stats.compute_ns, 50) * 1e3,
             "latency_ms_p50": percentile_ms(loop_stats.latency_ns, 50),
             "latency_ms_p99": percentile_ms(loop_stats.latency_ns, 99),
+            "latency_span": loop_stats.latency_span,
         },
         "failsafes": failsafes,
         "criteria_missed": misses,

@@ -1,8 +1,10 @@
-"""Start a flight on the chosen link, handle signals, write the report.
+"""Start a flight on the chosen link and backend, handle signals, write the report.
 
 ``--connect URL`` flies over a real link on the wall clock; without it the
 built-in mock flies in-process on its virtual clock (``--realtime`` paces it to
-the wall clock).
+the wall clock). ``--backend mavsdk`` carries the same flight through MAVSDK.
+Whichever it is, :class:`~mavdq.service.flight.Flight` runs the one sequence and
+:func:`_run` decides what a signal does.
 """
 
 from __future__ import annotations
@@ -12,15 +14,22 @@ import contextlib
 import json
 import signal
 import time
-from collections.abc import Callable, Coroutine
+from collections.abc import Callable, Coroutine, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Literal
 
 from mavdq.control.types import Setpoint, TorqueSetpoint
+from mavdq.errors import UserError
 from mavdq.link import LinkError, MavlinkCodec, MavlinkEndpoint, SigningKey, TlogWriter, connect
 from mavdq.link.transport import Transport
+from mavdq.service.backends.mavlink import MavlinkBackend
 from mavdq.service.flight import Flight, FlightOutcome, FlightPlan, FlightUi
+
+if TYPE_CHECKING:
+    from mavdq.sim.autopilot.config import Flavour
+
+Backend = Literal["pymavlink", "mavsdk"]
 
 
 @dataclass
@@ -30,7 +39,7 @@ class LinkChoice:
     url: str | None
     baud: int | None = None
     sysid: int | None = None
-    mock_autopilot: str = "px4"
+    mock_autopilot: Flavour = "px4"
     mock_scenario: str = "default"
     mock_seed: int = 0
     realtime: bool = False
@@ -39,6 +48,8 @@ class LinkChoice:
     (the built-in mock gets the same key)"""
     mock_link: Callable[[Transport], Transport] | None = None
     """wraps the built-in mock's in-process link (faults injected by tests)"""
+    backend: Backend = "pymavlink"
+    """what carries the MAVLink: mavdq's own link, or MAVSDK (PX4 only, needs ``url``)"""
 
 
 def write_report(outcome: FlightOutcome, extra_path: Path | None) -> None:
@@ -49,41 +60,61 @@ def write_report(outcome: FlightOutcome, extra_path: Path | None) -> None:
         extra_path.write_text(text + "\n", encoding="utf-8")
 
 
-async def _fly_on(
-    flight_factory: Callable[[MavlinkEndpoint], Flight],
-    open_endpoint: Callable[[TlogWriter], Coroutine[Any, Any, MavlinkEndpoint]],
-    plan: FlightPlan,
-) -> FlightOutcome:
-    plan.log_dir.mkdir(parents=True, exist_ok=True)
-    async with TlogWriter(
-        plan.log_dir / "flight.tlog", plan.config.link.tlog_flush_period_s
-    ) as tlog:
-        endpoint = await open_endpoint(tlog)
-        try:
-            flight = flight_factory(endpoint)
-            _install_signal_handlers(flight)
-            try:
-                return await flight.run()
-            except LinkError as exc:
-                hint = endpoint.signing_hint()
-                if hint and hint not in str(exc):
-                    raise LinkError(f"{exc}; {hint}") from None
-                raise
-            finally:
-                _remove_signal_handlers()
-        finally:
-            await endpoint.close()
+def check_link(plan: FlightPlan, link: LinkChoice) -> None:
+    """Refuse, before anything opens, what the chosen backend cannot fly (one line)."""
+    if link.backend != "mavsdk":
+        return
+    from mavdq.service.backends.mavsdk import backend_refusal
+
+    autopilot = plan.forced_autopilot or (link.mock_autopilot if link.url is None else None)
+    refusal = backend_refusal(
+        autopilot=autopilot,
+        builtin_mock=link.url is None,
+        input_level=plan.config.input,
+        config_path=plan.config_path,
+        resume=plan.resume,
+        signing=link.signing is not None,
+    )
+    if refusal:
+        raise UserError(refusal)
 
 
-def _install_signal_handlers(flight: Flight) -> None:
+def fly(plan: FlightPlan, link: LinkChoice, ui: FlightUi) -> FlightOutcome:
+    """Fly ``plan`` over ``link``; blocks until the flight has ended.
+
+    KeyboardInterrupt when a signal came before arming (nothing was flown).
+    """
+    check_link(plan, link)
+    if link.backend == "mavsdk":
+        return _interrupted_is_keyboard(lambda: asyncio.run(_fly_mavsdk(plan, link, ui)))
+    if link.url is not None:
+        return _interrupted_is_keyboard(lambda: asyncio.run(_fly_real(plan, link, ui)))
+    return _fly_builtin(plan, link, ui)
+
+
+def _interrupted_is_keyboard(run: Callable[[], FlightOutcome]) -> FlightOutcome:
+    try:
+        return run()
+    except asyncio.CancelledError:  # Ctrl-C / SIGTERM before arming: _run cancelled it
+        raise KeyboardInterrupt from None
+
+
+async def _run(flight: Flight) -> FlightOutcome:
+    """The flight, with Ctrl-C / SIGTERM handled: once armed, hold then land (a signal
+    during the landing changes nothing, and the report is written); before that, stop
+    right away."""
+    with _signals(flight):
+        return await flight.run()
+
+
+@contextlib.contextmanager
+def _signals(flight: Flight) -> Iterator[None]:
     loop = asyncio.get_running_loop()
     task = asyncio.current_task()
 
     def on_signal(signum: int, _frame: object) -> None:
-        name = signal.Signals(signum).name
-        if flight.loop is not None and flight.loop.mode != "idle":
-            # flying, landing, or stopped by a failsafe (a --resume wait ends cleanly)
-            loop.call_soon_threadsafe(flight.abort, name)
+        if flight.flown:
+            loop.call_soon_threadsafe(flight.abort, signal.Signals(signum).name)
         elif task is not None:
             loop.call_soon_threadsafe(task.cancel)
 
@@ -92,32 +123,66 @@ def _install_signal_handlers(flight: Flight) -> None:
     for sig in (signal.SIGINT, signal.SIGTERM):
         with contextlib.suppress(ValueError):  # not the main thread (tests)
             signal.signal(sig, on_signal)
+    try:
+        yield
+    finally:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            with contextlib.suppress(ValueError):
+                signal.signal(
+                    sig, signal.SIG_DFL if sig == signal.SIGTERM else signal.default_int_handler
+                )
 
 
-def _remove_signal_handlers() -> None:
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        with contextlib.suppress(ValueError):
-            signal.signal(
-                sig, signal.SIG_DFL if sig == signal.SIGTERM else signal.default_int_handler
+# --- mavdq's own link -------------------------------------------------------------------
+
+
+async def _fly_mavlink(
+    plan: FlightPlan,
+    open_endpoint: Callable[[TlogWriter], Coroutine[Any, Any, MavlinkEndpoint]],
+    ui: FlightUi,
+    torque_sink: Callable[[Setpoint], None] | None = None,
+) -> FlightOutcome:
+    plan.log_dir.mkdir(parents=True, exist_ok=True)
+    async with TlogWriter(
+        plan.log_dir / "flight.tlog", plan.config.link.tlog_flush_period_s
+    ) as tlog:
+        endpoint = await open_endpoint(tlog)
+        try:
+            backend = MavlinkBackend(
+                endpoint,
+                plan.config,
+                config_path=plan.config_path,
+                builtin_mock=plan.builtin_mock,
+                forced_autopilot=plan.forced_autopilot,
+                connection=plan.connection,
+                torque_sink=torque_sink,
             )
+            try:
+                return await _run(Flight(plan, backend, ui))
+            except LinkError as exc:
+                hint = endpoint.signing_hint()
+                if hint and hint not in str(exc):
+                    raise LinkError(f"{exc}; {hint}") from None
+                raise
+        finally:
+            await endpoint.close()
 
 
-def fly(plan: FlightPlan, link: LinkChoice, ui: FlightUi) -> FlightOutcome:
-    """Fly ``plan`` over ``link``; blocks until the flight has ended."""
-    if link.url is not None:
+async def _fly_real(plan: FlightPlan, link: LinkChoice, ui: FlightUi) -> FlightOutcome:
+    url = link.url
+    assert url is not None
 
-        async def open_real(tlog: TlogWriter) -> MavlinkEndpoint:
-            return await connect(
-                link.url,
-                plan.config.link,
-                baud=link.baud,
-                sysid=link.sysid,
-                tlog=tlog,
-                codec=MavlinkCodec(signing=link.signing),
-            )
+    async def open_real(tlog: TlogWriter) -> MavlinkEndpoint:
+        return await connect(
+            url,
+            plan.config.link,
+            baud=link.baud,
+            sysid=link.sysid,
+            tlog=tlog,
+            codec=MavlinkCodec(signing=link.signing),
+        )
 
-        return asyncio.run(_fly_on(lambda ep: Flight(plan, ep, ui=ui), open_real, plan))
-    return _fly_builtin(plan, link, ui)
+    return await _fly_mavlink(plan, open_real, ui)
 
 
 def _fly_builtin(plan: FlightPlan, link: LinkChoice, ui: FlightUi) -> FlightOutcome:
@@ -160,14 +225,30 @@ def _fly_builtin(plan: FlightPlan, link: LinkChoice, ui: FlightUi) -> FlightOutc
         endpoint.start()
         return endpoint
 
-    def make_flight(endpoint: MavlinkEndpoint) -> Flight:
-        return Flight(plan, endpoint, ui=ui, torque_sink=torque_sink)
-
     try:
         asyncio.set_event_loop(loop)
-        return loop.run_until_complete(_fly_on(make_flight, open_mock, plan))
+        return _interrupted_is_keyboard(
+            lambda: loop.run_until_complete(_fly_mavlink(plan, open_mock, ui, torque_sink))
+        )
     finally:
         with contextlib.suppress(Exception):
             loop.run_until_complete(loop.shutdown_asyncgens())
         asyncio.set_event_loop(None)
         loop.close()
+
+
+# --- MAVSDK -----------------------------------------------------------------------------
+
+
+async def _fly_mavsdk(plan: FlightPlan, link: LinkChoice, ui: FlightUi) -> FlightOutcome:
+    from mavdq.service.backends.mavsdk import MavsdkBackend, mavsdk_log
+
+    assert link.url is not None
+    plan.log_dir.mkdir(parents=True, exist_ok=True)
+    backend = MavsdkBackend(link.url, plan.config, baud=link.baud, sysid=link.sysid)
+    flight = Flight(plan, backend, ui)
+    with mavsdk_log(flight):
+        try:
+            return await _run(flight)
+        finally:
+            backend.close()

@@ -4,7 +4,7 @@ Each sample keeps its arrival time (the event loop's clock) and the autopilot's
 ``time_boot_ms``: the controller uses the age of each sample, and a stale one is
 a failsafe, never a zero (DESIGN §4).
 
-Nothing reaches the held state that should not be flown on (issue 5): samples
+Nothing reaches the held state that should not be flown on: samples
 from another system, non-finite or absurd values (:mod:`.sample_filter`), a sample
 older than the one held (a reordered packet) and the same sample twice (a
 duplicated packet) are refused and counted by reason. ``time_boot_ms`` falling by
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from mavdq.config.schema import SampleLimits
 from mavdq.control.types import VehicleState
@@ -26,6 +27,10 @@ from mavdq.service.sample_filter import (
     attitude_problem,
     position_problem,
 )
+
+if TYPE_CHECKING:
+    from mavdq.link.endpoint import Message
+    from mavdq.link.mavsdk.messages import AttitudeSample, PositionSample
 
 FOREIGN_SYSTEM = "foreign system"
 OUT_OF_ORDER = "out of order"
@@ -45,7 +50,8 @@ duplicates and reordered packets are a lossy link's normal and are only counted.
 
 @dataclass(slots=True)
 class Sample:
-    values: tuple[float, ...]
+    values: tuple[float, float, float, float, float, float]
+    """ATTITUDE's roll, pitch, yaw, p, q, r or LOCAL_POSITION_NED's x, y, z, vx, vy, vz"""
     time_boot_ms: int
     arrival: float
 
@@ -77,6 +83,8 @@ class StateAssembler:
         """samples refused, per reason"""
         self.reboots = 0
         """autopilot reboots seen (time_boot_ms fell by more than the configured drop)"""
+        self._vehicle: tuple[Sample, Sample, VehicleState] | None = None
+        """the last :meth:`vehicle_state` and the two samples it was built from"""
 
     def counts(self) -> dict[str, object]:
         """For the report: every refusal by reason, and the reboots."""
@@ -87,14 +95,19 @@ class StateAssembler:
         self.rejections[reason] += 1
         return False
 
-    def _from_target(self, msg) -> bool:
+    def _from_target(self, msg: Message | AttitudeSample | PositionSample) -> bool:
         if msg.get_srcSystem() != self.target_system:
             return False
         component = self.target_component
-        return component is None or msg.get_srcComponent() == component
+        # (MAVSDK's samples carry no component: that backend sets no target_component)
+        return component is None or msg.get_srcComponent() == component  # type: ignore[union-attr]
 
     def _take(
-        self, msg, values: tuple[float, ...], held: Sample | None, problem: str | None
+        self,
+        msg: Message | AttitudeSample | PositionSample,
+        values: tuple[float, ...],
+        held: Sample | None,
+        problem: str | None,
     ) -> bool:
         """The checks every sample passes; True if ``msg`` is to be held."""
         if not self._from_target(msg):
@@ -116,7 +129,7 @@ class StateAssembler:
             return self._reject(DUPLICATE)
         return True
 
-    def on_attitude(self, msg, arrival: float) -> bool:
+    def on_attitude(self, msg: Message | AttitudeSample, arrival: float) -> bool:
         """ATTITUDE: roll, pitch, yaw (rad) and FRD body rates (rad/s). True if taken."""
         values = (msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed, msg.yawspeed)
         problem = attitude_problem(values, self.bounds)
@@ -125,7 +138,7 @@ class StateAssembler:
         self.attitude = Sample(values, msg.time_boot_ms, arrival)
         return True
 
-    def on_local_position(self, msg, arrival: float) -> bool:
+    def on_local_position(self, msg: Message | PositionSample, arrival: float) -> bool:
         """LOCAL_POSITION_NED: x, y, z (m) and vx, vy, vz (m/s). True if taken."""
         values = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
         problem = position_problem(values, self.bounds)
@@ -145,13 +158,20 @@ class StateAssembler:
         return now - min(self.attitude.arrival, self.position.arrival)
 
     def vehicle_state(self) -> VehicleState:
+        """The held samples as one state; built once per new sample (the tick and its
+        flight-log row both ask)."""
         att, pos = self.attitude, self.position
+        cached = self._vehicle
+        if cached is not None and cached[0] is att and cached[1] is pos:
+            return cached[2]
         if att is None or pos is None:
             raise RuntimeError("no complete state yet: wait for ATTITUDE and LOCAL_POSITION_NED")
         a, p = att.values, pos.values
-        return VehicleState(
+        state = VehicleState(
             position_ned=(p[0], p[1], p[2]),
             velocity_ned=(p[3], p[4], p[5]),
             euler=(a[0], a[1], a[2]),
             body_rates=(a[3], a[4], a[5]),
         )
+        self._vehicle = (att, pos, state)
+        return state

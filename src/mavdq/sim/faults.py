@@ -27,11 +27,15 @@ import random
 import threading
 from collections.abc import Callable, Coroutine
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, TypeVar
 
 from pymavlink.dialects.v20 import all as mavlink
 
+if TYPE_CHECKING:
+    from mavdq.link.transport import Transport
+
 Direction = Literal["up", "down"]
+_T = TypeVar("_T")
 HELD_STEP_S = 1e-6
 """datagrams released by a freeze are due this far apart, so they keep their order"""
 DIRECTIONS: tuple[Direction, ...] = ("up", "down")
@@ -179,7 +183,7 @@ class LinkMonitor:
     """SET_ATTITUDE_TARGET from the client"""
     commands: list[int] = field(default_factory=list)
     """COMMAND_LONG ids from the client, in order"""
-    _parsers: dict[Direction, Any] = field(default_factory=dict)
+    _parsers: dict[Direction, mavlink.MAVLink] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for direction in DIRECTIONS:
@@ -260,7 +264,8 @@ class FaultRelay:
         self._loop = loop
         for side, port in zip((self._autopilot_side, self._client_side), self._ports, strict=True):
             await loop.create_datagram_endpoint(
-                lambda side=side: side, local_addr=(self.host, port)
+                lambda side=side: side,  # type: ignore[misc]  # (a lambda's default: untyped)
+                local_addr=(self.host, port),
             )
         assert self._autopilot_side.transport is not None and self._client_side.transport
         self.autopilot_port = self._autopilot_side.transport.get_extra_info("sockname")[1]
@@ -329,13 +334,13 @@ class RelayThread:
         if not self._thread.is_alive():
             self._loop.close()
 
-    def run(self, coro: Coroutine[Any, Any, Any], timeout: float = 5.0) -> Any:
+    def run(self, coro: Coroutine[Any, Any, _T], timeout: float = 5.0) -> _T:
         return asyncio.run_coroutine_threadsafe(coro, self._loop).result(timeout)
 
-    def call(self, fn: Callable[..., Any], *args: Any, timeout: float = 5.0) -> Any:
+    def call(self, fn: Callable[..., _T], *args: Any, timeout: float = 5.0) -> _T:
         """Run ``fn(*args)`` on the relay's loop and return what it returns."""
 
-        async def on_loop() -> Any:
+        async def on_loop() -> _T:
             return fn(*args)
 
         return self.run(on_loop(), timeout)
@@ -349,7 +354,7 @@ class FaultyLink:
     inner transport receives comes down, both through a :class:`FaultModel` on the
     running event loop's clock (the mock's virtual time in lockstep)."""
 
-    def __init__(self, inner: Any, model: FaultModel) -> None:
+    def __init__(self, inner: Transport, model: FaultModel) -> None:
         self.inner = inner
         self.model = model
         self._receiver: Callable[[bytes], None] = lambda data: None

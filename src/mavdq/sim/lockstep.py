@@ -27,6 +27,7 @@ Contract:
 from __future__ import annotations
 
 from collections import deque
+from typing import Any
 
 from mavdq.sim.autopilot.base import MockAutopilot
 
@@ -34,7 +35,7 @@ from mavdq.sim.autopilot.base import MockAutopilot
 class LockstepMock:
     """A mock autopilot stepped only when its client asks for the next packet."""
 
-    def __init__(self, autopilot: MockAutopilot) -> None:
+    def __init__(self, autopilot: MockAutopilot[Any]) -> None:
         self.autopilot = autopilot
         self._now = autopilot.now
         self._pending: deque[tuple[float, bytes]] = deque()

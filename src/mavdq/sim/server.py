@@ -26,6 +26,7 @@ import contextlib
 import socket
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from mavdq.errors import UserError
 from mavdq.link.transports.udp import local_host_for
@@ -96,7 +97,10 @@ class RealTimeRunner:
     """Advances an autopilot with the wall clock and moves bytes to and from one link."""
 
     def __init__(
-        self, autopilot: MockAutopilot, speed: float = 1.0, batch_s: float = DEFAULT_BATCH_S
+        self,
+        autopilot: MockAutopilot[Any],
+        speed: float = 1.0,
+        batch_s: float = DEFAULT_BATCH_S,
     ) -> None:
         if speed <= 0.0:
             raise UserError(f"--speed {speed}: expected a positive factor (1 = real time)")
@@ -184,7 +188,7 @@ class _TcpServer:
             with contextlib.suppress(OSError):
                 sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self.writer = writer
-        self.task = asyncio.current_task()  # type: ignore[assignment]
+        self.task = asyncio.current_task()
         self.runner.attach(self.send)
         try:
             while data := await reader.read(65536):
@@ -214,7 +218,7 @@ class SimServer:
 
     def __init__(
         self,
-        autopilot: MockAutopilot,
+        autopilot: MockAutopilot[Any],
         listen: ListenAddress,
         speed: float = 1.0,
         local_port: int = 0,

@@ -5,9 +5,9 @@ from __future__ import annotations
 import asyncio
 
 from mavdq.link.codec import mavlink
-from mavdq.link.endpoint import MavlinkEndpoint, Message
+from mavdq.link.endpoint import MavlinkEndpoint
 from mavdq.link.params import ParamEncoding
-from mavdq.link.profiles.base import AutopilotProfile, ParamProblem
+from mavdq.link.profiles.base import AutopilotProfile, ModeSource, ParamProblem
 
 # ArduCopter/mode.h: enum class Mode::Number (HEARTBEAT.custom_mode).
 COPTER_MODES: dict[int, str] = {
@@ -57,10 +57,10 @@ class ArduPilotProfile(AutopilotProfile):
     tilt_compensation_by_controller = False
     takeoff_by_autopilot = True
 
-    def decode_mode(self, heartbeat: Message) -> str:
+    def decode_mode(self, heartbeat: ModeSource) -> str:
         return COPTER_MODES.get(heartbeat.custom_mode, f"MODE_{heartbeat.custom_mode}")
 
-    def is_offboard_mode(self, heartbeat: Message) -> bool:
+    def is_offboard_mode(self, heartbeat: ModeSource) -> bool:
         # Both take SET_ATTITUDE_TARGET: ModeGuidedNoGPS derives from ModeGuided.
         return heartbeat.custom_mode in GUIDED_MODES
 

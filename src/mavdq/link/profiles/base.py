@@ -7,7 +7,7 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, Protocol
 
 from mavdq.link.codec import mavlink
 from mavdq.link.commands import CommandSender
@@ -24,6 +24,17 @@ from mavdq.link.settings import LinkSettings
 #   (all three rates or none; throttle must not be ignored).
 RATE_SETPOINT_TYPE_MASK = mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE  # 128
 _IDENTITY_QUATERNION = (1.0, 0.0, 0.0, 0.0)  # ignored by both, but a valid unit quaternion
+
+
+class ModeFields(Protocol):
+    """HEARTBEAT's two mode fields on their own (CURRENT_MODE carries them as well)."""
+
+    base_mode: int
+    custom_mode: int
+
+
+ModeSource = Message | ModeFields
+"""What the mode decoders read: a HEARTBEAT, or its mode fields from another message."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,11 +76,11 @@ class AutopilotProfile(ABC):
     # --- modes ---------------------------------------------------------------------
 
     @abstractmethod
-    def decode_mode(self, heartbeat: Message) -> str:
+    def decode_mode(self, heartbeat: ModeSource) -> str:
         """The flight mode's name as the autopilot's own GCS shows it."""
 
     @abstractmethod
-    def is_offboard_mode(self, heartbeat: Message) -> bool:
+    def is_offboard_mode(self, heartbeat: ModeSource) -> bool:
         """True when the autopilot follows SET_ATTITUDE_TARGET from us."""
 
     @abstractmethod
@@ -121,15 +132,18 @@ class AutopilotProfile(ABC):
         target_system: int,
         target_component: int,
         time_boot_ms: int = 0,
-    ) -> Message:
+    ) -> mavlink.MAVLink_set_attitude_target_message:
         """SET_ATTITUDE_TARGET carrying FRD body rates (rad/s) and normalised thrust.
 
         Thrust is clamped to [0, 1] (both autopilots clamp too); NaN or infinite input
         is a caller bug and raises ``ValueError`` rather than reaching the vehicle.
         """
-        p, q, r = (float(v) for v in body_rates_frd)
-        thrust = float(thrust)
-        if not all(math.isfinite(v) for v in (p, q, r, thrust)):
+        # Plain unpacking and one chained test: this runs on every tick, between the
+        # telemetry and the setpoint, where generator expressions cost several µs.
+        p, q, r = body_rates_frd
+        p, q, r, thrust = float(p), float(q), float(r), float(thrust)
+        isfinite = math.isfinite
+        if not (isfinite(p) and isfinite(q) and isfinite(r) and isfinite(thrust)):
             raise ValueError(f"rate setpoint must be finite, got rates {(p, q, r)} thrust {thrust}")
         return mavlink.MAVLink_set_attitude_target_message(
             time_boot_ms,

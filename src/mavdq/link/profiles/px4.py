@@ -5,10 +5,11 @@ from __future__ import annotations
 import asyncio
 
 from mavdq.link.codec import mavlink
-from mavdq.link.endpoint import MavlinkEndpoint, Message
+from mavdq.link.endpoint import MavlinkEndpoint
 from mavdq.link.errors import LinkError
 from mavdq.link.params import ParamEncoding
-from mavdq.link.profiles.base import AutopilotProfile, ParamProblem
+from mavdq.link.profiles.base import AutopilotProfile, ModeSource, ParamProblem
+from mavdq.link.settings import LinkSettings
 
 # PX4 src/modules/commander/px4_custom_mode.h: union px4_custom_mode
 # { uint16_t reserved; uint8_t main_mode; uint8_t sub_mode; } -> bits 16-23 main, 24-31 sub.
@@ -60,7 +61,7 @@ class Px4Profile(AutopilotProfile):
     tilt_compensation_by_controller = True
     takeoff_by_autopilot = False
 
-    def decode_mode(self, heartbeat: Message) -> str:
+    def decode_mode(self, heartbeat: ModeSource) -> str:
         if not heartbeat.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return f"UNKNOWN(base_mode={heartbeat.base_mode})"
         main, sub = px4_main_sub(heartbeat.custom_mode)
@@ -69,7 +70,7 @@ class Px4Profile(AutopilotProfile):
             return f"AUTO.{PX4_AUTO_SUB_MODES.get(sub, f'SUB_{sub}')}"
         return name
 
-    def is_offboard_mode(self, heartbeat: Message) -> bool:
+    def is_offboard_mode(self, heartbeat: ModeSource) -> bool:
         return self._offboard(heartbeat.custom_mode) and bool(
             heartbeat.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
         )
@@ -120,23 +121,31 @@ class Px4Profile(AutopilotProfile):
         )
 
     async def check_params(self, endpoint: MavlinkEndpoint) -> list[ParamProblem]:
-        """COM_OF_LOSS_T within the configured bounds.
+        """COM_OF_LOSS_T within the configured bounds (:func:`offboard_loss_problem`)."""
+        value = (await self.params(endpoint).get(COM_OF_LOSS_T)).value
+        problem = offboard_loss_problem(value, self.settings)
+        return [] if problem is None else [problem]
 
-        PX4 src/modules/commander/commander_params.c: COM_OF_LOSS_T, seconds, default
-        1.0, range 0..60: offboard is lost when the newest setpoint is older.
-        """
-        low = self.settings.px4.offboard_loss_timeout_min_s
-        high = self.settings.px4.offboard_loss_timeout_max_s
-        value = (await self.params(endpoint).get("COM_OF_LOSS_T")).value
-        if low <= value <= high:
-            return []
-        fix = low if value < low else high
-        return [
-            ParamProblem(
-                "COM_OF_LOSS_T",
-                value,
-                fix,
-                f"COM_OF_LOSS_T is {value:g} s, expected {low:g}..{high:g} s: "
-                f"set COM_OF_LOSS_T={fix:g} or pass --set-params",
-            )
-        ]
+
+COM_OF_LOSS_T = "COM_OF_LOSS_T"
+
+
+def offboard_loss_problem(value: float, settings: LinkSettings) -> ParamProblem | None:
+    """COM_OF_LOSS_T outside ``link.px4``'s bounds, and the value that fixes it.
+
+    PX4 src/modules/commander/commander_params.c: COM_OF_LOSS_T, seconds, default
+    1.0, range 0..60: offboard is lost when the newest setpoint is older. Whatever
+    carries the parameter (mavdq's link or MAVSDK's) asks this one rule.
+    """
+    low = settings.px4.offboard_loss_timeout_min_s
+    high = settings.px4.offboard_loss_timeout_max_s
+    if low <= value <= high:
+        return None
+    fix = low if value < low else high
+    return ParamProblem(
+        COM_OF_LOSS_T,
+        value,
+        fix,
+        f"COM_OF_LOSS_T is {value:g} s, expected {low:g}..{high:g} s: "
+        f"set COM_OF_LOSS_T={fix:g} or pass --set-params",
+    )

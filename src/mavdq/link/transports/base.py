@@ -9,9 +9,12 @@ asyncio transport that does the buffering, and its close.
 from __future__ import annotations
 
 import asyncio
-from typing import Any
+from typing import TYPE_CHECKING
 
 from mavdq.link.transport import Receiver
+
+if TYPE_CHECKING:
+    from mavdq.link.connection import ConnectionSpec
 
 
 def _ignore(data: bytes) -> None:
@@ -21,7 +24,7 @@ def _ignore(data: bytes) -> None:
 class ByteTransport:
     """Receiver slot, ``send_errors`` and the closed check of ``send``; subclasses write."""
 
-    def __init__(self, spec: Any) -> None:
+    def __init__(self, spec: ConnectionSpec) -> None:
         self.spec = spec
         self.send_errors = 0
         self._receiver: Receiver = _ignore
@@ -49,7 +52,7 @@ class ByteTransport:
 class AsyncioTransport(ByteTransport):
     """A transport over an asyncio one (which buffers); closed once closing or closed."""
 
-    def __init__(self, spec: Any) -> None:
+    def __init__(self, spec: ConnectionSpec) -> None:
         super().__init__(spec)
         self._transport: asyncio.BaseTransport | None = None
 

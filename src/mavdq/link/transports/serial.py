@@ -13,6 +13,7 @@ import logging
 import os
 import termios
 from collections.abc import Callable
+from typing import Any
 
 from mavdq.errors import UserError
 from mavdq.link.connection import SerialSpec
@@ -34,7 +35,7 @@ def baud_constant(baud: int) -> int:
     return int(constant)
 
 
-def raw_attributes(attrs: list, speed: int) -> list:
+def raw_attributes(attrs: list[Any], speed: int) -> list[Any]:
     """``cfmakeraw`` plus 8N1, no flow control, receiver on, at ``speed``: bytes pass untouched."""
     iflag, oflag, cflag, lflag, _, _, cc = attrs
     iflag &= ~(

@@ -56,7 +56,7 @@ class UdpTransport(AsyncioTransport):
             local: Address = address
         else:
             self = cls(spec, peer=address)
-            local = (local_host_for(address[0], family), 0)
+            local = (local_host_for(str(address[0]), family), 0)
         try:
             transport, _ = await loop.create_datagram_endpoint(
                 lambda: _Protocol(self), local_addr=local[:2], family=family

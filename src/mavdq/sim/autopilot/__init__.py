@@ -18,7 +18,9 @@ Tunables: ``configs/mock-autopilot.yaml`` (boot timing, streams, parameters, own
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
+from mavdq.config.loader import resolve_path as resolve_config_path
 from mavdq.sim.autopilot.ardupilot import ArduPilotAutopilot
 from mavdq.sim.autopilot.base import MockAutopilot
 from mavdq.sim.autopilot.codec import SigningSetup
@@ -28,21 +30,26 @@ from mavdq.sim.autopilot.config import (
     AutopilotConfig,
     Flavour,
     load_autopilot_config,
-    resolve_config_path,
 )
 from mavdq.sim.autopilot.px4 import Px4Autopilot
 
+if TYPE_CHECKING:
+    from mavdq.sim.physics.plant import Plant
+
 DEFAULT_PLANT_CONFIG_PATH = Path("configs/mock-x650.yaml")
 
-_CLASSES: dict[str, type[MockAutopilot]] = {"px4": Px4Autopilot, "ardupilot": ArduPilotAutopilot}
+_CLASSES: dict[str, type[MockAutopilot[Any]]] = {
+    "px4": Px4Autopilot,
+    "ardupilot": ArduPilotAutopilot,
+}
 
 
 def create_autopilot(
     flavour: Flavour,
-    plant: object,
+    plant: Plant,
     config: AutopilotConfig,
     signing: SigningSetup | None = None,
-) -> MockAutopilot:
+) -> MockAutopilot[Any]:
     """The ``flavour`` face ("px4" | "ardupilot") around an existing plant."""
     try:
         cls = _CLASSES[flavour]
@@ -60,7 +67,7 @@ def build_autopilot(
     plant_config: str | Path = DEFAULT_PLANT_CONFIG_PATH,
     autopilot_config: str | Path = DEFAULT_CONFIG_PATH,
     signing: SigningSetup | None = None,
-) -> MockAutopilot:
+) -> MockAutopilot[Any]:
     """Plant from ``configs/mock-x650.yaml`` + face from ``configs/mock-autopilot.yaml``."""
     from mavdq.sim.physics import Plant, load_mock_config
 

@@ -28,6 +28,7 @@ position. Modes it cannot fly (AUTO, CIRCLE, ...) are refused with FAILED.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import all as mavlink
 
@@ -42,6 +43,9 @@ from mavdq.sim.autopilot.controls import (
 )
 from mavdq.sim.autopilot.guidance import quat_from_yaw
 from mavdq.sim.autopilot.streams import data_stream_members
+
+if TYPE_CHECKING:
+    from mavdq.link.endpoint import Message
 
 # ArduCopter/mode.h
 STABILIZE, ACRO, ALT_HOLD, AUTO, GUIDED, LOITER, RTL, CIRCLE = 0, 1, 2, 3, 4, 5, 6, 7
@@ -92,7 +96,7 @@ GUIDED_OPTION_THRUST_AS_THRUST = 1 << 3  # ModeGuided::Option::SetAttitudeTarget
 UNIT_QUATERNION_TOLERANCE = 1e-3  # Quaternion::is_unit_length
 
 
-class ArduPilotAutopilot(MockAutopilot):
+class ArduPilotAutopilot(MockAutopilot[int]):
     """ArduPilot Copter 4.5 as a client on SITL's SERIAL0 (TCP 5760) sees it."""
 
     flavour = "ardupilot"
@@ -166,12 +170,12 @@ class ArduPilotAutopilot(MockAutopilot):
             return self.estimator_ready
         return True
 
-    def _on_request_data_stream(self, msg: object) -> None:
+    def _on_request_data_stream(self, msg: Message) -> None:
         """GCS_MAVLINK::handle_request_data_stream: a rate for a group of messages."""
-        if msg.target_system not in (0, self.codec.system_id):  # type: ignore[attr-defined]
+        if msg.target_system not in (0, self.codec.system_id):
             return
-        rate = msg.req_message_rate if msg.start_stop else 0  # type: ignore[attr-defined]
-        for msg_id in data_stream_members(msg.req_stream_id):  # type: ignore[attr-defined]
+        rate = msg.req_message_rate if msg.start_stop else 0
+        for msg_id in data_stream_members(msg.req_stream_id):
             self.streams.set_interval(msg_id, 1.0 / rate if rate > 0 else None, self.now)
 
     # --- parameters the mock's own loops use ----------------------------------

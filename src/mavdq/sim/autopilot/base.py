@@ -17,37 +17,43 @@ the hooks below. Nothing here touches sockets or the wall clock: time is ``plant
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import all as mavlink
 
 from mavdq.sim.autopilot.codec import AutopilotCodec, SigningSetup
 from mavdq.sim.autopilot.commands import UNSUPPORTED, Command
-from mavdq.sim.autopilot.config import AutopilotConfig, FlavourConfig
+from mavdq.sim.autopilot.config import AutopilotConfig, Flavour, FlavourConfig
 from mavdq.sim.autopilot.controls import AttitudeTarget
 from mavdq.sim.autopilot.handlers import MavlinkHandlers
 from mavdq.sim.autopilot.params import Encoding, ParamTable
 from mavdq.sim.autopilot.scheduler import EventScheduler
-from mavdq.sim.autopilot.state_machine import FlightStateMachine
+from mavdq.sim.autopilot.state_machine import FlightStateMachine, ModeT
+
+if TYPE_CHECKING:
+    from mavdq.sim.physics.params import Telemetry
+    from mavdq.sim.physics.plant import Plant
 
 
-class MockAutopilot(EventScheduler, MavlinkHandlers, FlightStateMachine):
+class MockAutopilot(EventScheduler, MavlinkHandlers[ModeT], FlightStateMachine[ModeT]):
     """Common behaviour of the PX4 and ArduPilot faces. Build one with ``create_autopilot``."""
 
-    flavour: str = ""
+    flavour: Flavour
     autopilot_type: int = mavlink.MAV_AUTOPILOT_GENERIC
     param_encoding: Encoding = "c_cast"
     capabilities: int = 0
-    land_mode: Any = None
+    land_mode: ModeT
     """the mode NAV_LAND switches to"""
-    rtl_mode: Any = None
+    rtl_mode: ModeT
     """the mode NAV_RETURN_TO_LAUNCH switches to"""
+    mode: ModeT
+    """the flavour's mode (set by its __init__)"""
 
     def __init__(
         self,
-        plant: Any,
+        plant: Plant,
         config: AutopilotConfig,
-        telemetry_cfg: Any = None,
+        telemetry_cfg: Telemetry | None = None,
         signing: SigningSetup | None = None,
     ) -> None:
         """``telemetry_cfg`` defaults to the plant's scenario (``plant.config.telemetry``)."""
@@ -56,13 +62,12 @@ class MockAutopilot(EventScheduler, MavlinkHandlers, FlightStateMachine):
         self.plant = plant
         self.config = config
         self.common = config.common
-        self.fcfg: FlavourConfig = config.flavour(self.flavour)  # type: ignore[arg-type]
+        self.fcfg: FlavourConfig = config.flavour(self.flavour)
         self.codec = AutopilotCodec(signing=signing)
         self.params = ParamTable(
             self.fcfg.params, self.param_encoding, float(plant.reported_hover_thrust)
         )
         self.control_dt = 1.0 / self.common.control_rate_hz
-        self.mode: Any = None  # the flavour's mode (set by its __init__)
         self._init_scheduler(telemetry_cfg, self.fcfg.streams_hz)
         self._init_state_machine()
         self._init_handlers()
@@ -79,7 +84,7 @@ class MockAutopilot(EventScheduler, MavlinkHandlers, FlightStateMachine):
         """The current mode as the autopilot's tools name it (logs and tests)."""
         raise NotImplementedError
 
-    def set_mode(self, mode: Any) -> int:
+    def set_mode(self, mode: ModeT) -> int:
         """Switch to ``mode`` if the flavour allows it now; the MAV_RESULT."""
         return UNSUPPORTED
 

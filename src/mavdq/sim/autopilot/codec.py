@@ -18,13 +18,16 @@ from __future__ import annotations
 import binascii
 import operator
 import struct
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 
 from pymavlink.dialects.v20 import all as mavlink
 
 from mavdq.link.codec import parse_stream
+
+if TYPE_CHECKING:
+    from mavdq.link.endpoint import Message
 
 AUTOPILOT_SYSTEM_ID = 1
 SIGNING_EPOCH_S = 1420070400.0  # 2015-01-01 00:00 UTC (mavlink.io/en/guide/message_signing.html)
@@ -46,6 +49,7 @@ def _crc_mcrf4xx_binascii(data: bytes) -> int:
     return (_REVERSED_BITS[crc & 0xFF] << 8) | _REVERSED_BITS[crc >> 8]
 
 
+_fastcrc_mcrf4xx: Callable[[bytes], int] | None
 try:  # pymavlink (>= 2.4.4x) depends on fastcrc and uses the same function
     from fastcrc.crc16 import mcrf4xx as _fastcrc_mcrf4xx
 except ImportError:  # pragma: no cover - older pymavlink without fastcrc
@@ -70,6 +74,21 @@ class SigningSetup:
     only 1 per packet, and a client that joins a minute later rejects older ones)"""
 
 
+class MessageClass(Protocol):
+    """A pymavlink message class, as much of it as framing needs (pymavlink has no types)."""
+
+    __name__: str
+    id: int
+    crc_extra: int
+    fieldnames: list[str]
+    ordered_fieldnames: list[str]
+    array_lengths: list[int]
+    native_format: bytearray
+    unpacker: struct.Struct
+
+    def __call__(self, *values: Any) -> Any: ...
+
+
 @dataclass(frozen=True, slots=True)
 class _Plan:
     """How to turn one message class into payload bytes, in wire order."""
@@ -80,17 +99,17 @@ class _Plan:
     msg_id: int
 
 
-def _plan_for(cls: type) -> _Plan:
-    names = list(cls.ordered_fieldnames)  # type: ignore[attr-defined]
-    arrays = list(cls.array_lengths)  # type: ignore[attr-defined]
-    codes = bytes(cls.native_format)[1:]  # type: ignore[attr-defined]  one type code per field
+def _plan_for(cls: MessageClass) -> _Plan:
+    names = list(cls.ordered_fieldnames)
+    arrays = list(cls.array_lengths)
+    codes = bytes(cls.native_format)[1:]  # one type code per field
     # pymavlink keeps char[] fields' bytes in ``_<name>_raw`` (``name`` is the decoded str)
     names = [f"_{n}_raw" if code == ord("c") else n for n, code in zip(names, codes, strict=True)]
     getter = operator.attrgetter(*names)
     expand = [n > 0 and code != ord("c") for n, code in zip(arrays, codes, strict=True)]
     if not any(expand):
         values: Callable[[Any], tuple[Any, ...]] = (
-            (lambda m: (getter(m),)) if len(names) == 1 else getter  # type: ignore[assignment]
+            (lambda m: (getter(m),)) if len(names) == 1 else getter
         )
     else:
 
@@ -104,12 +123,7 @@ def _plan_for(cls: type) -> _Plan:
                     out.append(value)
             return tuple(out)
 
-    return _Plan(
-        cls.unpacker,  # type: ignore[attr-defined]
-        values,
-        bytes([cls.crc_extra]),  # type: ignore[attr-defined]
-        cls.id,  # type: ignore[attr-defined]
-    )
+    return _Plan(cls.unpacker, values, bytes([cls.crc_extra]), cls.id)
 
 
 _PLANS: dict[type, _Plan] = {}
@@ -124,7 +138,7 @@ class FramePlan:
     values go straight from the caller into the frame.
     """
 
-    message: type
+    message: MessageClass
     frame: struct.Struct
     payload_len: int
     msg_id_low: int
@@ -132,26 +146,26 @@ class FramePlan:
     crc_extra: bytes
 
     @classmethod
-    def for_message(cls, message: type) -> FramePlan:
-        names = list(message.ordered_fieldnames)  # type: ignore[attr-defined]
-        if names != list(message.fieldnames) or any(message.array_lengths):  # type: ignore[attr-defined]
+    def for_message(cls, message: MessageClass) -> FramePlan:
+        names = list(message.ordered_fieldnames)
+        if names != list(message.fieldnames) or any(message.array_lengths):
             raise ValueError(f"{message.__name__}: wire order differs or has arrays")
-        payload = message.unpacker  # type: ignore[attr-defined]
-        msg_id: int = message.id  # type: ignore[attr-defined]
+        payload = message.unpacker
+        msg_id = message.id
         return cls(
             message,
             struct.Struct(_HEADER.format + payload.format.lstrip("<")),
             payload.size,
             msg_id & 0xFFFF,
             msg_id >> 16,
-            bytes([message.crc_extra]),  # type: ignore[attr-defined]
+            bytes([message.crc_extra]),
         )
 
 
 # SET_ATTITUDE_TARGET wire layout (common.xml): time_boot_ms, q[4], rates, thrust,
 # target_system, target_component, type_mask; 39 bytes, CRC extra 49.
 _SAT = mavlink.MAVLink_set_attitude_target_message
-_SAT_ID = mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET
+_SAT_ID: int = mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET
 _SAT_LEN = _SAT.unpacker.size
 _SAT_CRC_EXTRA = bytes([_SAT.crc_extra])
 
@@ -219,7 +233,7 @@ class AutopilotCodec:
             (lambda _mav, _msgid: True) if setup.accept_unsigned else None
         )
 
-    def _count_rejections(self, messages: list[Any]) -> list[Any]:
+    def _count_rejections(self, messages: list[Message]) -> list[Message]:
         for msg in messages:
             if msg.get_type() == "BAD_DATA" and msg.reason == "Invalid signature":
                 if len(msg.data) > 2 and msg.data[2] & mavlink.MAVLINK_IFLAG_SIGNED:
@@ -228,12 +242,12 @@ class AutopilotCodec:
                     self.unsigned_rejected += 1
         return messages
 
-    def encode(self, msg: Any) -> bytes:
+    def encode(self, msg: Message) -> bytes:
         """One MAVLink 2 frame; the sequence number advances here (``pack`` does not)."""
         mav = self.mav
         if self.signed:
             return self._signed(msg)
-        cls = type(msg)
+        cls: Any = type(msg)  # a pymavlink message class: a MessageClass
         plan = _PLANS.get(cls)
         if plan is None:
             plan = _PLANS[cls] = _plan_for(cls)
@@ -285,7 +299,7 @@ class AutopilotCodec:
             body = bytes([_MAGIC_V2, len(payload)]) + body[2:10] + payload
         return body + _CRC.pack(crc_mcrf4xx(body[1:] + plan.crc_extra))
 
-    def _signed(self, msg: Any) -> bytes:
+    def _signed(self, msg: Message) -> bytes:
         mav = self.mav
         if self._wall_clock is not None:
             stamp = int((self._wall_clock() - SIGNING_EPOCH_S) * 100_000)
@@ -294,12 +308,12 @@ class AutopilotCodec:
         mav.seq = (mav.seq + 1) & 0xFF
         return data
 
-    def decode(self, data: bytes) -> list[Any]:
+    def decode(self, data: bytes) -> Sequence[FastAttitudeTarget | Message]:
         """Every complete message in ``data``; a partial frame waits for the next call."""
         fast = self.attitude_target(data)
         return [fast] if fast is not None else self.parse(data)
 
-    def parse(self, data: bytes) -> list[Any]:
+    def parse(self, data: bytes) -> list[Message]:
         """``decode`` without the SET_ATTITUDE_TARGET fast path (pymavlink's parser)."""
         if not self.signed:
             return parse_stream(self.mav, data)

@@ -12,43 +12,58 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Generic
 
 from pymavlink.dialects.v20 import all as mavlink
 
 from mavdq.sim.autopilot import telemetry
 from mavdq.sim.autopilot.commands import ACCEPTED, DENIED, FAILED, UNSUPPORTED, Command
 from mavdq.sim.autopilot.controls import AttitudeTarget
+from mavdq.sim.autopilot.state_machine import ModeT
 from mavdq.sim.autopilot.telemetry import Snapshot
 
+if TYPE_CHECKING:
+    from mavdq.link.endpoint import Message
+    from mavdq.sim.autopilot.codec import AutopilotCodec, FastAttitudeTarget
+    from mavdq.sim.autopilot.config import CommonConfig, Flavour, FlavourConfig
+    from mavdq.sim.autopilot.params import ParamTable
+    from mavdq.sim.autopilot.streams import StreamScheduler
+    from mavdq.sim.physics.plant import Plant
 
-class MavlinkHandlers:
+
+class MavlinkHandlers(Generic[ModeT]):
     """Inbound handlers, command dispatch and telemetry builders (a mixin of ``MockAutopilot``)."""
 
     # from the other parts of MockAutopilot
-    plant: Any
-    codec: Any
-    params: Any
-    streams: Any
-    common: Any
-    fcfg: Any
+    plant: Plant
+    codec: AutopilotCodec
+    params: ParamTable
+    streams: StreamScheduler
+    common: CommonConfig
+    flavour: Flavour
+    fcfg: FlavourConfig
     dt: float
     armed: bool
     home_ned: tuple[float, float, float] | None
     autopilot_type: int
     capabilities: int
-    land_mode: Any
-    rtl_mode: Any
+    land_mode: ModeT
+    rtl_mode: ModeT
     _down_until: float
-    now: float
-    uptime: float
     estimator_ready: bool
-    send: Callable[[Any], None]
+    send: Callable[[Message], None]
     send_message_now: Callable[[int], bool]
     snapshot: Callable[[], Snapshot]
+    if TYPE_CHECKING:  # EventScheduler's clock
+
+        @property
+        def now(self) -> float: ...
+
+        @property
+        def uptime(self) -> float: ...
 
     def _init_handlers(self) -> None:
-        self._handlers: dict[int, Callable[[Any], None]] = {
+        self._handlers: dict[int, Callable[[Message], None]] = {
             mavlink.MAVLINK_MSG_ID_COMMAND_LONG: self._on_command_long,
             mavlink.MAVLINK_MSG_ID_COMMAND_INT: self._on_command_int,
             mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET: self._on_set_attitude_target,
@@ -59,7 +74,7 @@ class MavlinkHandlers:
             mavlink.MAVLINK_MSG_ID_SET_MODE: self._on_set_mode_message,
             mavlink.MAVLINK_MSG_ID_REQUEST_DATA_STREAM: self._on_request_data_stream,
         }
-        self._builders: dict[int, Callable[[], Any | None]] = {
+        self._builders: dict[int, Callable[[], Message | None]] = {
             mavlink.MAVLINK_MSG_ID_HEARTBEAT: self._build_heartbeat,
             mavlink.MAVLINK_MSG_ID_SYS_STATUS: self._build_sys_status,
             mavlink.MAVLINK_MSG_ID_ATTITUDE: lambda: telemetry.attitude(self.snapshot()),
@@ -113,14 +128,14 @@ class MavlinkHandlers:
             self.codec.component_id,
         )
 
-    def _on_command_long(self, msg: Any) -> None:
+    def _on_command_long(self, msg: Message) -> None:
         self._on_command(msg, msg.param5, msg.param6, msg.param7, is_int=False)
 
-    def _on_command_int(self, msg: Any) -> None:
+    def _on_command_int(self, msg: Message) -> None:
         """COMMAND_INT's x and y (degE7 or local) become floats in params 5 and 6."""
         self._on_command(msg, float(msg.x), float(msg.y), msg.z, is_int=True)
 
-    def _on_command(self, msg: Any, p5: float, p6: float, p7: float, is_int: bool) -> None:
+    def _on_command(self, msg: Message, p5: float, p6: float, p7: float, is_int: bool) -> None:
         if not self._for_us(msg.target_system, msg.target_component):
             return
         params = (msg.param1, msg.param2, msg.param3, msg.param4, p5, p6, p7)
@@ -197,7 +212,7 @@ class MavlinkHandlers:
         )
         return ACCEPTED
 
-    def _on_set_attitude_target(self, msg: Any) -> None:
+    def _on_set_attitude_target(self, msg: FastAttitudeTarget | Message) -> None:
         # every setpoint comes through here (100 Hz+): _for_us, inlined
         ts, tc = msg.target_system, msg.target_component
         if (ts and ts != self.codec.system_id) or (tc and tc != self.codec.component_id):
@@ -217,14 +232,14 @@ class MavlinkHandlers:
             AttitudeTarget(self.plant.t, msg.type_mask, (q0, q1, q2, q3), rates, thrust)
         )
 
-    def _on_timesync(self, msg: Any) -> None:
+    def _on_timesync(self, msg: Message) -> None:
         """Answer requests (tc1 == 0) with our boot time in ns, as PX4 and ArduPilot do."""
         if msg.tc1 != 0:
             return
         now_ns = int(self.uptime * 1e9)
         self.send(mavlink.MAVLink_timesync_message(now_ns, msg.ts1))
 
-    def _on_param_request_list(self, msg: Any) -> None:
+    def _on_param_request_list(self, msg: Message) -> None:
         if not self._for_us(msg.target_system, msg.target_component):
             return
         for index in range(len(self.params)):
@@ -232,7 +247,7 @@ class MavlinkHandlers:
             if param is not None:
                 self.send(self.params.param_value_message(param))
 
-    def _on_param_request_read(self, msg: Any) -> None:
+    def _on_param_request_read(self, msg: Message) -> None:
         if not self._for_us(msg.target_system, msg.target_component):
             return
         if msg.param_index >= 0:
@@ -242,7 +257,7 @@ class MavlinkHandlers:
         if param is not None:
             self.send(self.params.param_value_message(param))
 
-    def _on_param_set(self, msg: Any) -> None:
+    def _on_param_set(self, msg: Message) -> None:
         """Unknown names are ignored without an answer, as both autopilots do."""
         if not self._for_us(msg.target_system, msg.target_component):
             return
@@ -251,7 +266,7 @@ class MavlinkHandlers:
             self.on_param_changed(param.name)
             self.send(self.params.param_value_message(param))
 
-    def _on_set_mode_message(self, msg: Any) -> None:
+    def _on_set_mode_message(self, msg: Message) -> None:
         """Legacy SET_MODE: the same transition as DO_SET_MODE, without an ack."""
         if msg.target_system not in (0, self.codec.system_id):
             return
@@ -263,38 +278,42 @@ class MavlinkHandlers:
         )
         self.set_mode_from_message(cmd)
 
-    def _on_request_data_stream(self, msg: Any) -> None:
+    def _on_request_data_stream(self, msg: Message) -> None:
         """Legacy streams: ArduPilot honours them, PX4 ignores the message."""
 
     # --- builders common to both ----------------------------------------------
 
-    def _build_heartbeat(self) -> Any:
+    def _build_heartbeat(self) -> mavlink.MAVLink_heartbeat_message:
         base_mode, custom_mode, system_status = self.heartbeat_fields()
         return telemetry.heartbeat(self.autopilot_type, base_mode, custom_mode, system_status)
 
-    def _build_sys_status(self) -> Any:
-        return telemetry.sys_status(self.estimator_ready, self.armed or self.prearm_ok())
+    def _build_sys_status(self) -> mavlink.MAVLink_sys_status_message:
+        return telemetry.sys_status(
+            self.estimator_ready,
+            self.armed or self.prearm_ok(),
+            telemetry.rc_receiver_bits(self.flavour, self.fcfg.rc_present),
+        )
 
-    def _build_local_position(self) -> Any:
+    def _build_local_position(self) -> mavlink.MAVLink_local_position_ned_message:
         return telemetry.local_position_ned(self.snapshot())
 
-    def _build_global_position(self) -> Any:
+    def _build_global_position(self) -> mavlink.MAVLink_global_position_int_message | None:
         if not self.estimator_ready or self.home_ned is None:
             return None
         return telemetry.global_position_int(self.snapshot(), self.common.home, self.home_ned[2])
 
-    def _build_estimator_status(self) -> Any:
+    def _build_estimator_status(self) -> mavlink.MAVLink_estimator_status_message:
         return telemetry.estimator_status(self.uptime, self.estimator_ready)
 
-    def _build_home_position(self) -> Any:
+    def _build_home_position(self) -> mavlink.MAVLink_home_position_message | None:
         if self.home_ned is None:
             return None
         return telemetry.home_position(self.common.home, self.home_ned, self.uptime)
 
-    def _build_current_mode(self) -> Any:
+    def _build_current_mode(self) -> Message | None:
         return None
 
-    def _build_autopilot_version(self) -> Any:
+    def _build_autopilot_version(self) -> mavlink.MAVLink_autopilot_version_message:
         v = self.fcfg.version
         return telemetry.autopilot_version(
             self.capabilities, (v.major, v.minor, v.patch), 0x4D4F434B
@@ -307,7 +326,7 @@ class MavlinkHandlers:
     heartbeat_fields: Callable[[], tuple[int, int, int]]
     landed_state: Callable[[], int]
     cmd_set_mode: Callable[[Command], int]
-    set_mode: Callable[[Any], int]
+    set_mode: Callable[[ModeT], int]
     set_mode_from_message: Callable[[Command], None]
     cmd_takeoff: Callable[[Command], int]
     cmd_flight_termination: Callable[[Command], int]

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import all as mavlink
+
+if TYPE_CHECKING:
+    from numpy.random import Generator
 
 # Streams a telemetry gap silences (the plant config's Telemetry: "attitude/position streams").
 GAPPED_STREAMS = frozenset(
@@ -29,7 +32,7 @@ class LinkImpairment:
     latency_s: float = 0.0
     gap_probability: float = 0.0  # per second of flight
     gap_max_s: float = 0.0
-    rng: Any = None  # numpy Generator: the plant's telemetry_rng (seeded with the plant)
+    rng: Generator | None = None  # the plant's telemetry_rng (seeded with the plant)
     gap_until: float = -math.inf
     # uniforms drawn ahead, consumed in order: the same sequence as one ``random()`` each
     _uniforms: list[float] = field(default_factory=list)
@@ -37,6 +40,8 @@ class LinkImpairment:
 
     def _uniform(self) -> float:
         if self._next >= len(self._uniforms):
+            if self.rng is None:
+                raise ValueError("telemetry gaps need an rng (LinkImpairment.rng)")
             self._uniforms = self.rng.random(_UNIFORM_BLOCK).tolist()
             self._next = 0
         u = self._uniforms[self._next]

@@ -86,7 +86,7 @@ def custom_mode_word(mode: Mode) -> int:
     return (sub << 24) | (main << 16)
 
 
-class Px4Autopilot(MockAutopilot):
+class Px4Autopilot(MockAutopilot[Mode]):
     """PX4 v1.14+ as an offboard client on the onboard UDP link (14540) sees it."""
 
     flavour = "px4"
@@ -125,7 +125,7 @@ class Px4Autopilot(MockAutopilot):
         state = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
         return base, custom_mode_word(self.mode), state
 
-    def _build_current_mode(self) -> object:
+    def _build_current_mode(self) -> mavlink.MAVLink_current_mode_message:
         word = custom_mode_word(self.mode)
         standard = STANDARD_MODES.get(self.mode, mavlink.MAV_STANDARD_MODE_NON_STANDARD)
         return mavlink.MAVLink_current_mode_message(standard, word, word)
@@ -305,8 +305,8 @@ class Px4Autopilot(MockAutopilot):
             return
         if self.mode == OFFBOARD and not self.offboard_signal():
             self._offboard_lost()
-            if not self.armed:
-                return
+            if not self.armed:  # (its failsafe may disarm; mypy keeps the narrowing above)
+                return  # type: ignore[unreachable]
         if self.taken_off_since_arming:
             if landed:
                 disarm_land = self.params.get("COM_DISARM_LAND")

@@ -20,10 +20,16 @@ from __future__ import annotations
 import heapq
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING
 
 from mavdq.sim.autopilot.link import GAPPED_STREAMS, LinkImpairment
 from mavdq.sim.autopilot.streams import NAME_OF, STREAMABLE, StreamScheduler
+
+if TYPE_CHECKING:
+    from mavdq.link.endpoint import Message
+    from mavdq.sim.autopilot.codec import AutopilotCodec
+    from mavdq.sim.physics.params import Telemetry
+    from mavdq.sim.physics.plant import Plant
 
 EPS = 1e-9
 
@@ -32,18 +38,18 @@ class EventScheduler:
     """The clock, the queues and the stepping loop (a mixin of ``MockAutopilot``)."""
 
     # from the other parts of MockAutopilot
-    plant: Any
-    codec: Any
+    plant: Plant
+    codec: AutopilotCodec
     boot_t: float
     control_dt: float
     _down_until: float
-    _builders: dict[int, Callable[[], Any | None]]
+    _builders: dict[int, Callable[[], Message | None]]
     _framers: dict[int, Callable[[], bytes]]
     _process_bytes: Callable[[bytes], None]
     _control_tick: Callable[[float], None]
     stream_allowed: Callable[[int], bool]
 
-    def _init_scheduler(self, telemetry_cfg: Any, streams_hz: dict[str, float]) -> None:
+    def _init_scheduler(self, telemetry_cfg: Telemetry, streams_hz: dict[str, float]) -> None:
         plant = self.plant
         self.streams = self._stream_scheduler(streams_hz, plant.t)
         self.link = LinkImpairment(
@@ -68,7 +74,7 @@ class EventScheduler:
 
     @property
     def now(self) -> float:
-        return self.plant.t  # type: ignore[no-any-return]
+        return self.plant.t
 
     @property
     def uptime(self) -> float:
@@ -146,7 +152,7 @@ class EventScheduler:
 
     # --- output ---------------------------------------------------------------
 
-    def send(self, msg: Any) -> None:
+    def send(self, msg: Message) -> None:
         """Queue a message for the client, delivered after the link's latency."""
         if self._down_until > self.plant.t:
             return  # rebooting: nothing goes out

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Generic, TypeVar
 
 from pymavlink.dialects.v20 import all as mavlink
 
@@ -39,6 +39,15 @@ from mavdq.sim.autopilot.controls import (
 from mavdq.sim.autopilot.guidance import HoldTarget, PositionLoop, VerticalLoop, tilt_cosine
 from mavdq.sim.autopilot.telemetry import Snapshot
 
+if TYPE_CHECKING:
+    from mavdq.sim.autopilot.codec import AutopilotCodec
+    from mavdq.sim.autopilot.config import CommonConfig, FlavourConfig
+    from mavdq.sim.autopilot.link import LinkImpairment
+    from mavdq.sim.autopilot.streams import StreamScheduler
+    from mavdq.sim.physics.plant import Plant
+
+ModeT = TypeVar("ModeT")
+"""A flavour's mode: PX4's (main, sub) pair, ArduPilot's mode number."""
 EPS = 1e-9
 _DIRECT_CONTROLS = frozenset({DirectRates, DirectAttitude, DirectTorque})
 """Client setpoints applied as they arrive (``Control`` classes are final dataclasses)."""
@@ -50,7 +59,7 @@ WATCHDOG_TEST = (42.0, 24.0, 71.0, 93.0)
 """ArduPilot's PREFLIGHT_REBOOT_SHUTDOWN params 1-4 that lock the main loop up"""
 
 
-class FlightStateMachine:
+class FlightStateMachine(Generic[ModeT]):
     """Arming, reboots and the control tick (a mixin of ``MockAutopilot``)."""
 
     arming_refused_result: int = TEMPORARILY_REJECTED
@@ -62,23 +71,28 @@ class FlightStateMachine:
     """the ack goes out, then the board resets this much later"""
 
     # from the other parts of MockAutopilot
-    plant: Any
-    fcfg: Any
-    common: Any
+    plant: Plant
+    fcfg: FlavourConfig
+    common: CommonConfig
     control_dt: float
     dt: float
-    link: Any
-    streams: Any
-    codec: Any
-    mode: Any
-    land_mode: Any
-    rtl_mode: Any
-    now: float
-    uptime: float
+    link: LinkImpairment
+    streams: StreamScheduler
+    codec: AutopilotCodec
+    mode: ModeT
+    land_mode: ModeT
+    rtl_mode: ModeT
     _inbox: list[tuple[float, int, bytes]]
     _outbox: list[tuple[float, int, bytes]]
     statustext: Callable[[int, str], None]
-    _stream_scheduler: Callable[[dict[str, float], float], Any]
+    _stream_scheduler: Callable[[dict[str, float], float], StreamScheduler]
+    if TYPE_CHECKING:  # EventScheduler's clock
+
+        @property
+        def now(self) -> float: ...
+
+        @property
+        def uptime(self) -> float: ...
 
     def _init_state_machine(self) -> None:
         plant = self.plant
@@ -132,13 +146,16 @@ class FlightStateMachine:
 
     def landed_state(self) -> int:
         """EXTENDED_SYS_STATE's MAV_LANDED_STATE."""
+        state: int
         if self.landed():
-            return mavlink.MAV_LANDED_STATE_ON_GROUND
-        if self.landing():
-            return mavlink.MAV_LANDED_STATE_LANDING
-        if self.in_takeoff():
-            return mavlink.MAV_LANDED_STATE_TAKEOFF
-        return mavlink.MAV_LANDED_STATE_IN_AIR
+            state = mavlink.MAV_LANDED_STATE_ON_GROUND
+        elif self.landing():
+            state = mavlink.MAV_LANDED_STATE_LANDING
+        elif self.in_takeoff():
+            state = mavlink.MAV_LANDED_STATE_TAKEOFF
+        else:
+            state = mavlink.MAV_LANDED_STATE_IN_AIR
+        return state
 
     # --- arming ---------------------------------------------------------------
 

@@ -52,9 +52,8 @@ class Disturbances:
         else:
             a = [math.exp(-turb.mean_wind_m_s * dt / length) for length in turb.length_scale_m]
             self._a = (a[0], a[1], a[2])
-            self._b = tuple(
-                s * math.sqrt(1.0 - ai * ai) for s, ai in zip(turb.sigma_m_s, a, strict=True)
-            )
+            b = [s * math.sqrt(1.0 - ai * ai) for s, ai in zip(turb.sigma_m_s, a, strict=True)]
+            self._b = (b[0], b[1], b[2])
         self._turb = [0.0, 0.0, 0.0]
         self._block: list[list[float]] = []
         self._index = _NOISE_BLOCK

@@ -12,7 +12,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 from scipy.optimize import least_squares
+
+FloatArray = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True)
@@ -23,18 +26,19 @@ class FirstOrderDelayFit:
     rms_error: float  # of the fit, in the output's units
 
 
-def _model(params: np.ndarray, t: np.ndarray, y0: float, amplitude: float) -> np.ndarray:
+def _model(params: FloatArray, t: FloatArray, y0: float, amplitude: float) -> FloatArray:
     gain, tau, delay = params
     s = np.clip(t - delay, 0.0, None)
-    return y0 + gain * amplitude * (1.0 - np.exp(-s / tau))
+    y: FloatArray = y0 + gain * amplitude * (1.0 - np.exp(-s / tau))
+    return y
 
 
 def fit_first_order_plus_delay(
     t: Sequence[float], y: Sequence[float], step_time: float, amplitude: float
 ) -> FirstOrderDelayFit:
     """Fit samples ``(t, y)`` of the response to a step of ``amplitude`` at ``step_time``."""
-    tt = np.asarray(t, dtype=float) - step_time
-    yy = np.asarray(y, dtype=float)
+    tt = np.asarray(t, dtype=np.float64) - step_time
+    yy = np.asarray(y, dtype=np.float64)
     if tt.shape != yy.shape or tt.size < 5:
         raise ValueError("need matching t and y with at least 5 samples")
     if amplitude == 0.0:
@@ -46,8 +50,12 @@ def fit_first_order_plus_delay(
         raise ValueError("no samples after the step")
     after = tt > 0.0
     x0 = np.array([1.0, 0.1 * span, 0.05 * span])
+
+    def residuals(p: FloatArray) -> FloatArray:
+        return _model(p, tt[after], y0, amplitude) - yy[after]
+
     result = least_squares(
-        lambda p: _model(p, tt[after], y0, amplitude) - yy[after],
+        residuals,
         x0,
         bounds=([0.0, 1e-4, 0.0], [10.0, span, span]),
         x_scale=np.array([1.0, 0.1 * span, 0.1 * span]),

@@ -24,6 +24,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
+_installed: ModuleType | None
 try:
     from mavdq.sim.physics import kernel as _installed
 except ImportError as exc:  # a compiled module that cannot load: the source still can

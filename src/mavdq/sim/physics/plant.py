@@ -54,6 +54,8 @@ from mavdq.sim.physics.sensors import Kinematics, SensorModel
 from mavdq.sim.physics.state import PlantState
 
 _ZERO4: Motors4 = (0.0, 0.0, 0.0, 0.0)
+_Payload = tuple[float, ...] | tuple[Quat, float, Vec3]
+"""A queued setpoint: rates and thrust, attitude (q, thrust, feed-forward rates) or torque."""
 _STEP_EPS = 1e-6  # physics steps: float slack when a caller computes t = t0 + n·dt
 
 
@@ -189,7 +191,7 @@ class Plant:
         controls = tuple(sum(row[j] * v[j] for j in range(4)) for row in w)
         self._enqueue(self._torque_delay, TORQUE_MODE, controls)
 
-    def _enqueue(self, delay: float, mode: int, payload: tuple) -> None:  # type: ignore[type-arg]
+    def _enqueue(self, delay: float, mode: int, payload: _Payload) -> None:
         self._queue.append((self.t + delay, mode, payload))
 
     # --- state -------------------------------------------------------------------
@@ -213,11 +215,11 @@ class Plant:
         self._body: BodyState = level_state(n, e, d if airborne else 0.0, yaw)
         self._landed = not airborne
         self._accel: Vec3 = (0.0, 0.0, 0.0)
-        self._queue: deque[tuple[float, int, tuple]] = deque()  # type: ignore[type-arg]
+        self._queue: deque[tuple[float, int, _Payload]] = deque()
         self._rate_ctrl.reset()
         hover = self.hover_thrust if thrust_for_hover else 0.0
         self._mode = RATE_MODE
-        self._active: tuple = (0.0, 0.0, 0.0, hover)  # type: ignore[type-arg]
+        self._active: _Payload = (0.0, 0.0, 0.0, hover)
         if thrust_for_hover:
             self._armed = True
             self._cmd, _ = self._alloc.allocate(0.0, 0.0, 0.0, hover)

@@ -28,13 +28,13 @@ from mavsdk.plugins.telemetry import FlightMode, Health, Telemetry, TelemetryRes
 from mavdq.errors import UserError
 from mavdq.link.connection import SerialSpec, TcpSpec, UdpSpec, parse_connection
 from mavdq.link.errors import LinkError
-from mavdq.link.settings import LinkSettings
-from mavdq.service.mavsdk_messages import (
+from mavdq.link.mavsdk.messages import (
     AttitudeSample,
     PositionSample,
     attitude_sample,
     position_sample,
 )
+from mavdq.link.settings import LinkSettings
 
 T = TypeVar("T")
 SYSTEM_RECHECK_S = 0.5

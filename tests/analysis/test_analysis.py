@@ -45,7 +45,9 @@ def test_gamma_matches_brute_force_integration(x650) -> None:
     K = np.asarray(x650.channels.x.K)
     result = gamma_l1(model, K, 2.0)
     A, B, C = disturbance_to_error_system(model, K, 2.0)
-    t = np.linspace(0.0, 60.0, 600_001)
+    # A 0.5 ms grid: the trapezoid rule's own error is below 1e-5 here (6.6e-6 measured
+    # against a 0.1 ms grid), ten times inside the tolerance below.
+    t = np.linspace(0.0, 60.0, 120_001)
     worst = 0.0
     for k in range(C.shape[0]):
         _, h = impulse(StateSpace(A, B, C[k : k + 1], np.zeros((1, 1))), T=t)

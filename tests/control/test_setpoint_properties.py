@@ -9,6 +9,8 @@ with ValueError and leaves the controller as it was.
 from __future__ import annotations
 
 import contextlib
+import copy
+import functools
 import math
 from math import cos, radians
 from pathlib import Path
@@ -32,6 +34,20 @@ CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs"
 LOADED: dict[str, ControllerConfig] = {
     name: load_controller_config(CONFIG_DIR / name) for name in CONFIGS
 }
+
+
+@functools.cache
+def _built(config_name: str, tilt_compensation: bool | None) -> DecoupledController:
+    kwargs = {} if tilt_compensation is None else {"tilt_compensation": tilt_compensation}
+    return DecoupledController(LOADED[config_name], **kwargs)
+
+
+def fresh_controller(
+    config_name: str, tilt_compensation: bool | None = None
+) -> DecoupledController:
+    """A new controller, as ``DecoupledController(config)`` builds it: a copy of one built
+    once, so that each example does not pay for the discretisation again."""
+    return copy.deepcopy(_built(config_name, tilt_compensation))
 
 
 def _vec(bound: float) -> st.SearchStrategy[tuple[float, float, float]]:
@@ -161,14 +177,16 @@ def _check_torque_setpoint(
     )
 
 
+# Six cases of one property, each drawing up to 12 ticks: a third of the budget each
+# (300 examples in all by default) still reaches every limit in every case.
 @pytest.mark.parametrize("config_name", CONFIGS)
 @pytest.mark.parametrize("tilt_compensation", [True, False])
-@settings(PROFILE)
+@settings(PROFILE, max_examples=max(PROFILE.max_examples // 3, 1))
 @given(ticks=TICKS)
 def test_every_setpoint_is_finite_and_within_the_limits(
     config_name: str, tilt_compensation: bool, ticks: list[tuple[VehicleState, Reference]]
 ) -> None:
-    controller = DecoupledController(LOADED[config_name], tilt_compensation=tilt_compensation)
+    controller = fresh_controller(config_name, tilt_compensation)
     controller.reset(*ticks[0])
     for state, reference in ticks:
         setpoint = controller.update(state, reference)
@@ -224,8 +242,8 @@ def test_a_non_finite_input_is_refused_and_changes_nothing(
 ) -> None:
     state, reference = tick
     poisoned = _poisoned(state, reference, where, index, bad)
-    controller = DecoupledController(LOADED[config_name])
-    twin = DecoupledController(LOADED[config_name])
+    controller = fresh_controller(config_name)
+    twin = fresh_controller(config_name)
     controller.reset(state, reference)
     twin.reset(state, reference)
     with pytest.raises(ValueError, match="non-finite"):
@@ -282,7 +300,7 @@ def test_any_finite_input_gives_a_setpoint_within_the_limits_or_a_value_error(
 ) -> None:
     """Beyond the sample filter's ranges (|x| up to 1.8e308) float overflow is possible:
     then the controller raises ValueError; it never sends what it computed from it."""
-    controller = DecoupledController(LOADED["x650.yaml"])
+    controller = fresh_controller("x650.yaml")
     with contextlib.suppress(ValueError):  # the same refusal, at reset
         controller.reset(*ticks[0])
     for state, reference in ticks:

@@ -128,7 +128,7 @@ def test_a_duplicated_packet_is_taken_once() -> None:
 
 
 def test_the_same_time_with_new_values_is_a_new_sample() -> None:
-    """MAVSDK's positions carry the newest ATTITUDE stamp (mavsdk_messages.py): two
+    """MAVSDK's positions carry the newest ATTITUDE stamp (link/mavsdk/messages.py): two
     different positions may share it, and the newer values must be taken."""
     state = _assembler()
     assert state.on_local_position(position(1000, 1.5, 2.0, -0.6, 0.0, 0.0, 0.0), 1.01)
@@ -373,11 +373,21 @@ async def _flying_loop(reference: Any) -> tuple[Any, StateAssembler, list]:
     loop.on_attitude(attitude(60_000, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), now())
     loop.fly(reference)
     loop.start()
-    await asyncio.sleep(0.02)  # a deadline tick flies the reference on the fresh state
-    assert loop.stats.ticks >= 1
+    await _until(lambda: loop.stats.ticks >= 1, "a deadline tick on the fresh state")
     return loop, state, sent
 
 
+async def _until(condition: Any, what: str, timeout_s: float = 5.0) -> None:
+    """Wait on the real event loop for what the loop itself counts (a loaded machine may be
+    slow to run its timers); the timeout only guards a hang."""
+    end = asyncio.get_running_loop().time() + timeout_s
+    while not condition():
+        if asyncio.get_running_loop().time() > end:
+            raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}")
+        await asyncio.sleep(0.002)
+
+
+@pytest.mark.realtime
 async def test_a_reboot_seen_on_the_position_first_levels_at_hover_thrust() -> None:
     """The reboot drops the held ATTITUDE too: until one arrives on the new time base the
     loop has no attitude, and it must level at hover thrust, not send idle's zero thrust."""
@@ -391,7 +401,7 @@ async def test_a_reboot_seen_on_the_position_first_levels_at_hover_thrust() -> N
         loop.on_local_position(position(150, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0), now)
         assert state.reboots == 1 and state.attitude is None
         before = len(sent)
-        await asyncio.sleep(0.05)
+        await _until(lambda: len(sent) >= before + 3, "the deadline timer to keep ticking")
         after = sent[before:]
         assert after, "the deadline timer kept ticking"
         hover = X650.channels.z.model.hover_thrust
@@ -401,14 +411,14 @@ async def test_a_reboot_seen_on_the_position_first_levels_at_hover_thrust() -> N
         loop.stop()
 
 
+@pytest.mark.realtime
 async def test_a_reference_the_controller_refuses_is_never_sent() -> None:
     from mavdq.control.types import Reference
 
     here, bad = Reference(position=(0.0, 0.0, -1.0)), Reference(position=(math.nan, 0.0, -1.0))
     loop, _, sent = await _flying_loop(lambda t: ("hold", bad if t > 0.0 else here))
     try:
-        await asyncio.sleep(0.03)
-        assert loop.stats.refused_ticks >= 2
+        await _until(lambda: loop.stats.refused_ticks >= 2, "two refused ticks")
         values = [v for sp in sent for v in (*sp.body_rates, sp.thrust)]
         assert values and all(math.isfinite(v) for v in values)
         hover = X650.channels.z.model.hover_thrust

@@ -149,6 +149,7 @@ def test_cli_exits_2_with_one_line(mutated_config, capsys) -> None:
     assert err.count("\n") == 1 and "channels.y.f" in err and "Traceback" not in err
 
 
+@pytest.mark.realtime
 def test_cli_subprocess_has_no_traceback(mutated_config) -> None:
     path = mutated_config("x650.yaml", lambda d: d["channels"]["x"].update(K=[1.0]))
     proc = subprocess.run(
@@ -183,4 +184,4 @@ def test_extends_loop_and_errors_name_the_file(tmp_path: Path) -> None:
 
 
 def repo_root_config() -> str:
-    return str(Path(__file__).resolve().parent.parent / "configs" / "x650.yaml")
+    return str(Path(__file__).resolve().parents[2] / "configs" / "x650.yaml")

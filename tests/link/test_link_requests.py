@@ -1,0 +1,116 @@
+"""Asking until the answer arrives, against a pymavlink peer over loopback UDP: an ACK is
+not the answer, a passing refusal is asked again, UNSUPPORTED ends it, the timeout counts
+its attempts."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+from link_peer import ACCEPTED, Linked
+from pymavlink.dialects.v20 import all as mavlink
+
+from mavdq.link import CommandRejected
+from mavdq.link.requests import ask_until_answered, request_message
+
+REQUEST = mavlink.MAV_CMD_REQUEST_MESSAGE
+SYS_STATUS_ID = mavlink.MAVLINK_MSG_ID_SYS_STATUS
+TIMEOUT_S = 3.0  # a hang guard: each answered case ends at its answer
+
+
+def _sys_status() -> Any:
+    return mavlink.MAVLink_sys_status_message(0, 0, 0, 0, 0, -1, -1, 0, 0, 0, 0, 0, 0)
+
+
+def answer_on(linked: Linked, call: int, results: dict[int, int] | None = None) -> list[int]:
+    """The peer ACKs each REQUEST_MESSAGE (``results``: call -> MAV_RESULT) but sends the
+    SYS_STATUS only on call ``call``; returns the calls' ``confirmation`` values."""
+    confirmations: list[int] = []
+
+    def script(msg: Any) -> list[int]:
+        confirmations.append(msg.confirmation)
+        n = len(confirmations)
+        result = (results or {}).get(n, ACCEPTED)
+        if n == call and result == ACCEPTED:
+            linked.peer.send(_sys_status())
+        return [result]
+
+    linked.peer.commands[REQUEST] = script
+    return confirmations
+
+
+async def test_a_request_is_sent_again_after_its_ack_until_the_message_comes(
+    px4: Linked,
+) -> None:
+    confirmations = answer_on(px4, call=3)
+    asked = await request_message(px4.endpoint, "SYS_STATUS", resend_s=0.05, timeout_s=TIMEOUT_S)
+    assert asked.answer is not None and asked.answer.get_type() == "SYS_STATUS"
+    assert asked.attempts == 3 and confirmations == [0, 1, 2]
+    sent = px4.peer.of_type("COMMAND_LONG")
+    assert {(m.command, m.param1) for m in sent} == {(REQUEST, SYS_STATUS_ID)}
+
+
+async def test_an_unanswered_request_stops_at_its_timeout_counting_its_attempts(
+    px4: Linked,
+) -> None:
+    answer_on(px4, call=0)  # ACKs only
+    asked = await request_message(px4.endpoint, "SYS_STATUS", resend_s=0.1, timeout_s=0.35)
+    assert asked.answer is None
+    assert asked.waited_s >= 0.35
+    assert 2 <= asked.attempts <= 4  # every 0.1 s from 0 until 0.35 s, however late the loop
+
+
+async def test_a_passing_denial_is_asked_again_and_unsupported_ends_at_once(
+    px4: Linked,
+) -> None:
+    answer_on(px4, call=2, results={1: mavlink.MAV_RESULT_DENIED})
+    asked = await request_message(px4.endpoint, "SYS_STATUS", resend_s=0.05, timeout_s=TIMEOUT_S)
+    assert asked.answer is not None and asked.attempts == 2
+
+    px4.peer.commands[REQUEST] = lambda msg: [mavlink.MAV_RESULT_UNSUPPORTED]
+    with pytest.raises(
+        CommandRejected, match="SYS_STATUS refused by system 1: MAV_RESULT_UNSUPPORTED"
+    ):
+        await request_message(px4.endpoint, "SYS_STATUS", resend_s=0.05, timeout_s=TIMEOUT_S)
+    assert len(px4.peer.of_type("COMMAND_LONG")) == 3  # the UNSUPPORTED one was not resent
+
+
+async def test_a_denial_that_lasts_is_raised_once_the_time_is_up(px4: Linked) -> None:
+    px4.peer.commands[REQUEST] = lambda msg: [mavlink.MAV_RESULT_DENIED]
+    with pytest.raises(CommandRejected, match="MAV_RESULT_DENIED"):
+        await request_message(px4.endpoint, "SYS_STATUS", resend_s=0.05, timeout_s=0.2)
+    assert len(px4.peer.of_type("COMMAND_LONG")) >= 2
+
+
+async def test_at_most_max_attempts_are_sent_and_the_wait_runs_to_the_timeout(
+    px4: Linked,
+) -> None:
+    sent: list[int] = []
+    with px4.endpoint.queue("SYS_STATUS") as replies:
+        asked = await ask_until_answered(
+            sent.append,
+            replies,
+            lambda msg: True,
+            resend_s=0.05,
+            timeout_s=0.3,
+            max_attempts=2,
+            kind="test",
+        )
+    assert (asked.answer, asked.attempts, sent) == (None, 2, [0, 1])
+    assert asked.waited_s >= 0.3
+
+
+def test_a_request_needs_a_positive_resend_period() -> None:
+    import asyncio
+
+    async def ask() -> None:
+        class Never:
+            async def get(self, timeout: float) -> Any:
+                raise TimeoutError
+
+        await ask_until_answered(
+            lambda n: None, Never(), lambda m: True, resend_s=0.0, timeout_s=1.0, kind="x"
+        )  # type: ignore[arg-type]
+
+    with pytest.raises(ValueError, match="resend_s must be > 0"):
+        asyncio.run(ask())

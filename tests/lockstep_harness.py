@@ -1,0 +1,239 @@
+"""Preflight and short hovers in lockstep on the built-in PX4 mock, over a lossy link.
+
+The link is :class:`~mavdq.sim.faults.FaultyLink` around the mock's in-process
+transport: the same fault model as the UDP relay, on the mock's virtual clock, so a
+flight costs well under a second. ``preflight_lockstep`` runs the checks ``mavdq
+preflight`` runs (:func:`~mavdq.preflight.run_checks`) over it; ``fly_lockstep`` flies
+the whole ``mavdq fly`` sequence (:func:`~mavdq.service.runner.fly`), preflight included.
+Shared by the lossy-link and RC-loss tests and ``benchmarks/bench_lossy_links.py``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from mavdq.config import load_controller_config
+from mavdq.errors import UserError
+from mavdq.link import MavlinkEndpoint, profile_for
+from mavdq.link.transport import Transport
+from mavdq.mission import load_mission
+from mavdq.preflight import CheckResult, load_preflight_settings, run_checks
+from mavdq.service.flight import FlightOutcome, FlightPlan
+from mavdq.service.lockstep import LockstepTransport, VirtualTimeEventLoop
+from mavdq.service.runner import LinkChoice, fly
+from mavdq.sim.autopilot import build_autopilot
+from mavdq.sim.faults import FaultModel, FaultProfile, FaultyLink, message_id
+from mavdq.sim.lockstep import LockstepMock
+
+REPO = Path(__file__).resolve().parents[1]
+X650 = REPO / "configs" / "x650.yaml"
+MOCK_AUTOPILOT = REPO / "configs" / "mock-autopilot.yaml"
+LOSS_LEVELS = (0.2, 0.3)
+
+
+def lossy(loss: float) -> FaultProfile:
+    """``loss`` each way, plus 5 % duplication and 5 % reordering."""
+    return FaultProfile(loss=loss, duplicate=0.05, reorder=0.05)
+
+
+def faulty(loss: float, seed: int) -> FaultModel:
+    model = FaultModel(seed)
+    model.set_profile(lossy(loss))
+    return model
+
+
+def write_mock_config(tmp_path: Path, **px4: Any) -> Path:
+    """configs/mock-autopilot.yaml with keys of its ``px4`` section replaced
+    (``params={"NAME": value}`` for parameter values)."""
+    data = yaml.safe_load(MOCK_AUTOPILOT.read_text())
+    for name, value in px4.pop("params", {}).items():
+        data["px4"]["params"][name]["value"] = value
+    data["px4"].update(px4)
+    path = tmp_path / "mock-autopilot.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+class DropFirst:
+    """Drops the first ``n`` packets of each message id the autopilot sends (``drops``:
+    id -> n) and passes everything else: a reply lost after its ACK came, on purpose."""
+
+    def __init__(self, inner: Transport, drops: dict[int, int]) -> None:
+        self.inner = inner
+        self.left = dict(drops)
+        self.dropped: dict[int, int] = dict.fromkeys(drops, 0)
+        self._receiver: Callable[[bytes], None] = lambda data: None
+        inner.set_receiver(self._on_bytes)
+
+    def send(self, data: bytes) -> None:
+        self.inner.send(data)
+
+    def set_receiver(self, callback: Callable[[bytes], None]) -> None:
+        self._receiver = callback
+
+    def close(self) -> None:
+        self.inner.close()
+
+    def _on_bytes(self, data: bytes) -> None:
+        msg_id = message_id(data)
+        if self.left.get(msg_id, 0) > 0:
+            self.left[msg_id] -= 1
+            self.dropped[msg_id] += 1
+            return
+        self._receiver(data)
+
+
+def preflight_lockstep(
+    loss: float,
+    seed: int,
+    *,
+    autopilot_config: Path = MOCK_AUTOPILOT,
+    wrap: Callable[[Transport], Transport] | None = None,
+) -> list[CheckResult]:
+    """Every preflight check against the PX4 mock, on its virtual clock, over a lossy link
+    (or over ``wrap(transport)`` when given)."""
+    config = load_controller_config(X650)
+    settings = load_preflight_settings()
+    autopilot = build_autopilot("px4", seed=seed, autopilot_config=autopilot_config)
+    transport = LockstepTransport(LockstepMock(autopilot))
+    loop = VirtualTimeEventLoop(transport)
+
+    async def check() -> list[CheckResult]:
+        link = FaultyLink(transport, faulty(loss, seed)) if wrap is None else wrap(transport)
+        endpoint = MavlinkEndpoint(link, config.link, name="lossy mock", clock=loop.time)
+        endpoint.start()
+        try:
+            target = await endpoint.wait_target()
+            profile = profile_for(target.autopilot, config.link)
+            return await run_checks(
+                endpoint, profile, config, measure_s=settings.measure_s, settings=settings
+            )
+        finally:
+            await endpoint.close()
+
+    try:
+        asyncio.set_event_loop(loop)
+        return loop.run_until_complete(check())
+    finally:
+        asyncio.set_event_loop(None)
+        loop.close()
+
+
+def write_short_hover(tmp_path: Path, hover_s: float = 3.0, height_m: float = 0.6) -> Path:
+    """Take-off to ``height_m`` over 2 s, then hover ``hover_s``: a flight of a few seconds."""
+    mission = {
+        "name": "hover_lossy",
+        "description": f"take-off {height_m:g} m over 2 s, hover {hover_s:g} s",
+        "config": str(X650),
+        "takeoff": {"height_m": height_m, "duration_s": 2.0, "settle_s": 1.0},
+        "phases": [
+            {
+                "name": "hover",
+                "kind": "hover",
+                "at": {"north": 0.0, "east": 0.0, "height": height_m},
+                "yaw_deg": 0.0,
+                "duration_s": hover_s,
+                "settle_s": min(1.5, hover_s / 2),
+            }
+        ],
+        "criteria": {"steady_max_abs": {"x": 0.15, "y": 0.10, "z": 0.05, "yaw_deg": 2.0}},
+    }
+    path = tmp_path / "hover_lossy.yaml"
+    path.write_text(yaml.safe_dump(mission, sort_keys=False))
+    return path
+
+
+class _Quiet:
+    def __init__(self) -> None:
+        self.said: list[str] = []
+
+    def status(self, text: str) -> None:
+        self.said.append(text)
+
+    def progress(self, *args: object) -> None:
+        pass
+
+
+@dataclass
+class Flown:
+    """How one lossy flight went: refused before arming (``refusal``) or flown."""
+
+    outcome: FlightOutcome | None
+    refusal: str = ""
+    said: list[str] = field(default_factory=list)
+
+    @property
+    def went(self) -> bool:
+        """Got past preflight (armed and flew)."""
+        return self.outcome is not None
+
+    @property
+    def passed(self) -> bool:
+        return self.outcome is not None and bool(self.outcome.report["passed"])
+
+
+def fly_lockstep(
+    mission: Path,
+    loss: float,
+    seed: int,
+    log_dir: Path,
+    *,
+    set_params: bool = False,
+    param_sets: tuple[tuple[str, float], ...] = (),
+) -> Flown:
+    """``mavdq fly MISSION`` on the PX4 mock over a lossy link; a refusal is returned.
+    ``param_sets`` is ``--set-param``."""
+    plan = FlightPlan(
+        mission=load_mission(mission),
+        mission_path=str(mission),
+        config=load_controller_config(X650),
+        config_path=str(X650),
+        log_dir=log_dir,
+        arm_allowed=True,
+        builtin_mock=True,
+        set_params=set_params,
+        param_sets=param_sets,
+    )
+    ui = _Quiet()
+    link = LinkChoice(
+        url=None, mock_seed=seed, mock_link=lambda inner: FaultyLink(inner, faulty(loss, seed))
+    )
+    try:
+        return Flown(fly(plan, link, ui), said=ui.said)
+    except UserError as exc:
+        return Flown(None, str(exc), ui.said)
+
+
+class RequestLog(logging.Handler):
+    """What :mod:`mavdq.link.requests` logged: (kind, attempts, answered) per request."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.DEBUG)
+        self.requests: list[tuple[str, int, bool]] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        kind = getattr(record, "request_kind", None)
+        if kind is not None:
+            self.requests.append((kind, int(record.attempts), bool(record.answered)))
+
+
+@contextlib.contextmanager
+def request_log() -> Iterator[RequestLog]:
+    handler = RequestLog()
+    logger = logging.getLogger("mavdq.link.requests")
+    level = logger.level
+    logger.setLevel(logging.DEBUG)
+    logger.addHandler(handler)
+    try:
+        yield handler
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)

@@ -1,0 +1,96 @@
+"""What Ctrl-C / SIGTERM does at each stage of the one flight sequence (service/runner.py),
+whichever backend carries it: before arming it stops at once, once armed it holds then
+lands, during the landing it changes nothing and the report is still written.
+
+The signal is real (``os.kill`` of this process, taken by the handler ``fly`` installs),
+sent from the flight's own status line at the stage named; the flight is the built-in
+mock in lockstep.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import signal
+from pathlib import Path
+
+import pytest
+
+from mavdq.config import load_controller_config
+from mavdq.mission import load_mission
+from mavdq.mission.loader import mission_config_path
+from mavdq.service.flight import FlightPlan
+from mavdq.service.runner import LinkChoice, fly
+
+REPO = Path(__file__).resolve().parents[2]
+HOVER = REPO / "missions" / "hover.yaml"
+
+
+class SignalAt:
+    """A UI that signals this process when the flight says ``stage``."""
+
+    def __init__(self, stage: str, signum: int, after_s: float = 0.0) -> None:
+        self.stage, self.signum, self.after_s = stage, signum, after_s
+        self.lines: list[str] = []
+        self.sent = False
+
+    def status(self, text: str) -> None:
+        self.lines.append(text)
+        if not self.sent and text.startswith(self.stage):
+            self.sent = True
+            if self.after_s:  # on the flight's own (virtual) clock
+                asyncio.get_running_loop().call_later(self.after_s, self._send)
+            else:
+                self._send()
+
+    def _send(self) -> None:
+        os.kill(os.getpid(), self.signum)
+
+    def progress(self, *_args: object) -> None:
+        pass
+
+
+def _plan(tmp_path: Path) -> FlightPlan:
+    mission = load_mission(HOVER)
+    config_path = mission_config_path(HOVER, mission)
+    return FlightPlan(
+        mission=mission,
+        mission_path=str(HOVER),
+        config=load_controller_config(config_path),
+        config_path=str(config_path),
+        log_dir=tmp_path / "flight",
+        arm_allowed=True,
+        builtin_mock=True,
+    )
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_before_arming_stops_at_once(tmp_path: Path, signum: int) -> None:
+    ui = SignalAt("arming", signum)
+    with pytest.raises(KeyboardInterrupt):
+        fly(_plan(tmp_path), LinkChoice(url=None), ui)
+    assert ui.sent
+    assert not any(line.startswith("landing") for line in ui.lines)
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_in_flight_holds_then_lands(tmp_path: Path, signum: int) -> None:
+    ui = SignalAt("flying hover", signum)
+    outcome = fly(_plan(tmp_path), LinkChoice(url=None), ui)
+    name = signal.Signals(signum).name
+    assert outcome.report["failsafes"] == [f"{name}: holding, then landing"]
+    assert "landed and disarmed" in ui.lines
+    rows = (outcome.log_dir / "flight.csv").read_text().splitlines()
+    assert any(",hold," in row for row in rows)
+
+
+def test_a_signal_during_the_landing_changes_nothing_and_the_flight_reports(
+    tmp_path: Path,
+) -> None:
+    ui = SignalAt("landing", signal.SIGINT, after_s=1.0)  # descending under AUTO.LAND
+    outcome = fly(_plan(tmp_path), LinkChoice(url=None), ui)
+    assert ui.sent
+    assert outcome.report["passed"], outcome.report
+    assert outcome.report["failsafes"] == []
+    assert "landed and disarmed" in ui.lines
+    assert outcome.report["mission"] == "hover" and outcome.log_dir.is_dir()
