@@ -34,6 +34,9 @@ px4:
   reboot_s: 2.0
   # PX4 SITL acknowledges DO_SET_MODE twice (DESIGN §7): clients must match acks by command.
   set_mode_acks: 2
+  # Manual control (RC or a MAVLink joystick) connected: SYS_STATUS then reports the RC
+  # receiver present and healthy. SITL has none, so it is absent by default.
+  rc_present: false
   version: {major: 1, minor: 15, patch: 0}
   # Default onboard-link streams, Hz (PX4 src/modules/mavlink/mavlink_main.cpp,
   # MAVLINK_MODE_ONBOARD). 0 = off until requested.
@@ -55,7 +58,7 @@ px4:
     COM_OBL_RC_ACT: {type: INT32, value: 0}        # 0 Position,1 Altitude,2 Stabilized,3 Return,4 Land,5 Hold,6 Terminate,7 Disarm
     COM_DISARM_PRFLT: {type: REAL32, value: 10.0}  # s, disarm if no take-off after arming
     COM_DISARM_LAND: {type: REAL32, value: 2.0}    # s, disarm after landing
-    COM_RCL_EXCEPT: {type: INT32, value: 4}        # bit 2: ignore RC loss in offboard
+    COM_RCL_EXCEPT: {type: INT32, value: 0}        # bitmask, bit 2: ignore RC loss in offboard (PX4 default 0)
     NAV_RCL_ACT: {type: INT32, value: 2}
     NAV_DLL_ACT: {type: INT32, value: 0}
     COM_ARM_WO_GPS: {type: INT32, value: 1}

@@ -10,7 +10,10 @@ preflight:
   estimator_wait_s: 10.0        # wait this long for the estimator and the pre-arm checks
                                 # (ArduPilot SITL needs ~40 s after boot: pass --wait 60)
   poll_period_s: 0.5            # while waiting, SYS_STATUS and the estimator flags are asked this often
-  version_timeout_s: 2.0        # wait this long for AUTOPILOT_VERSION after asking for it
+  # wait this long for a message preflight asks for (AUTOPILOT_VERSION, SYS_STATUS, the
+  # estimator flags), asking again every link.command.timeout_s until it comes: on a lossy
+  # link the request or the reply may be lost, and PX4 SITL may not answer in its first seconds
+  reply_timeout_s: 4.0
   serial_max_utilisation: 0.8   # a serial link may be loaded to this fraction of baud/10 bytes/s
   # false: a telemetry radio (SiK and most others) shares its air time between both
   # directions, so uplink and downlink bytes add up; true: a wired full-duplex UART,

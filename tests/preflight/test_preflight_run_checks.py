@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import pytest
 from preflight_helpers import Sim
 
 from mavdq.config import ControllerConfig
 from mavdq.link import connect, parse_connection, profile_for
 from mavdq.preflight import all_go, no_go, run_checks
+
+pytestmark = pytest.mark.realtime  # against `mavdq sim` in real time
 
 
 async def test_run_checks_against_the_px4_mock(px4_sim: Sim, x650: ControllerConfig) -> None:

@@ -1,6 +1,7 @@
 """``mavdq preflight --connect URL``: a go / no-go table before flying a real autopilot.
 
-Exit codes: 0 every check is go, 1 at least one no-go, 2 bad input or could not connect.
+Exit codes: 0 every check is go (a warning is a go), 1 at least one no-go, 2 bad input or
+could not connect.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from mavdq.cli.common import ConsoleUi, add_link_options, check_sysid, table_con
 from mavdq.errors import UserError
 
 if TYPE_CHECKING:
+    from mavdq.cli.common import Subparsers
     from mavdq.config import ControllerConfig
     from mavdq.link.codec import SigningKey
     from mavdq.link.connection import ConnectionSpec
@@ -23,14 +25,19 @@ SETTINGS = "configs/preflight.yaml"
 """as mavdq.preflight.settings.DEFAULT_SETTINGS_PATH (a test holds them equal)"""
 
 
-def register(subparsers: Any) -> None:
+def register(subparsers: Subparsers) -> None:
     parser = subparsers.add_parser(
         "preflight",
         help="go / no-go checks of an autopilot before flying it (firmware, params, rates)",
         description="Connect, identify the autopilot and its firmware, check the parameters "
         "mavdq depends on, wait for the estimator and pre-arm checks, and measure the "
-        "telemetry rates at the config's loop rate. Prints a go / no-go table with the fix "
-        "for each no-go. Exit 0 all go, 1 any no-go, 2 bad input or no connection.",
+        "telemetry rates at the config's loop rate. Prints a table of GO, WARN (a go with a "
+        "caveat, e.g. PX4 with RC connected and COM_RCL_EXCEPT bit 2 clear: RC loss ends "
+        "OFFBOARD) and NO-GO rows, with the fix for each no-go and the advice for each "
+        "warning. Every message it asks for is asked again until it arrives (lossy links). "
+        "It never sets a parameter: 'mavdq fly --set-params' sets what mavdq needs, "
+        "'--set-param NAME=VALUE' anything else. "
+        "Exit 0 all go (warnings included), 1 any no-go, 2 bad input or no connection.",
     )
     add_link_options(parser, verb="check", builtin_mock=False)
     parser.add_argument(
@@ -80,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
     from mavdq.link import parse_connection
     from mavdq.link.codec import SigningKey
     from mavdq.link.signing import load_secret
-    from mavdq.preflight import all_go, load_preflight_settings
+    from mavdq.preflight import all_go, load_preflight_settings, warnings
 
     _seconds("--wait", args.wait, positive=False)
     _seconds("--measure", args.measure, positive=True)
@@ -91,9 +98,9 @@ def run(args: argparse.Namespace) -> int:
     signing = SigningKey(load_secret(args.signing_key)) if args.signing_key is not None else None
     results, summary = asyncio.run(_check(args, config, settings, spec, signing))
     if args.json:
-        print(
-            json.dumps({**summary, "go": all_go(results), "checks": [r.to_json() for r in results]})
-        )
+        warned = [r.name for r in warnings(results)]
+        checks = [r.to_json() for r in results]
+        print(json.dumps({**summary, "go": all_go(results), "warnings": warned, "checks": checks}))
     else:
         _print_table(args.connect, results)
     return 0 if all_go(results) else 1
@@ -156,15 +163,28 @@ def _print_table(url: str, results: list[CheckResult]) -> None:
     table.add_column("detail", ratio=3)
     table.add_column("fix", ratio=3)
     for r in results:
-        verdict = "[green]GO[/green]" if r.ok else "[bold red]NO-GO[/bold red]"
-        table.add_row(r.name, verdict, r.detail, "" if r.ok else r.fix)
+        fix = r.fix if r.verdict != "GO" else ""
+        table.add_row(r.name, _VERDICT_STYLE[r.verdict], r.detail, fix)
     console.print(table, highlight=False)
     failed = [r.name for r in results if not r.ok]
+    warned = [r.name for r in results if r.warning]
+    with_warnings = f" ({len(warned)} with a warning: {', '.join(warned)})" if warned else ""
     if failed:
         console.print(
             f"[bold red]NO-GO[/bold red]: {len(failed)} of {len(results)} checks fail "
             f"({', '.join(failed)})",
             highlight=False,
         )
+        if warned:
+            console.print(f"[yellow]WARN[/yellow]: {', '.join(warned)}", highlight=False)
     else:
-        console.print(f"[green]GO[/green]: all {len(results)} checks pass", highlight=False)
+        console.print(
+            f"[green]GO[/green]: all {len(results)} checks pass{with_warnings}", highlight=False
+        )
+
+
+_VERDICT_STYLE = {
+    "GO": "[green]GO[/green]",
+    "WARN": "[bold yellow]WARN[/bold yellow]",
+    "NO-GO": "[bold red]NO-GO[/bold red]",
+}

@@ -16,20 +16,16 @@ from dataclasses import dataclass
 from mavdq.link.codec import mavlink
 from mavdq.link.endpoint import MavlinkEndpoint, Message, MessageQueue
 from mavdq.link.errors import CommandRejected, CommandTimeout
+from mavdq.link.requests import (
+    ack_for_us,
+    ask_until_answered,
+    command_long,
+    command_name,
+    result_name,
+)
 from mavdq.link.settings import CommandSettings
 
-_PARAM_COUNT = 7
-
-
-def command_name(command: int) -> str:
-    """``MAV_CMD_DO_SET_MODE (176)``: how errors name a command."""
-    entry = mavlink.enums["MAV_CMD"].get(command)
-    return f"{entry.name} ({command})" if entry is not None else f"MAV_CMD {command}"
-
-
-def result_name(result: int) -> str:
-    entry = mavlink.enums["MAV_RESULT"].get(result)
-    return entry.name if entry is not None else f"MAV_RESULT {result}"
+__all__ = ["CommandAck", "CommandSender", "command_name", "result_name"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -55,59 +51,52 @@ class CommandSender:
         timeout: float | None = None,
         retries: int | None = None,
     ) -> CommandAck:
-        """Send ``command`` (up to 7 params); raises unless the final result is ACCEPTED."""
-        if len(params) > _PARAM_COUNT:
-            raise ValueError(f"COMMAND_LONG takes at most 7 params, got {len(params)}")
-        values = [float(p) for p in params] + [0.0] * (_PARAM_COUNT - len(params))
+        """Send ``command`` (up to 7 params); raises unless the final result is ACCEPTED.
+
+        Sent again every ``timeout`` s (default ``command.timeout_s``) until an ACK comes,
+        ``retries`` times at most (default ``command.retries``):
+        :func:`~mavdq.link.requests.ask_until_answered`.
+        """
         target = self.endpoint.require_target()
         wait = self.settings.timeout_s if timeout is None else timeout
         resends = self.settings.retries if retries is None else retries
-        our_system = self.endpoint.codec.mav.srcSystem
-        our_component = self.endpoint.codec.mav.srcComponent
+        command_long(self.endpoint, command, params, 0)  # a bad argument fails before sending
 
-        def ours(ack: Message) -> bool:
-            if ack.command != command or ack.get_srcSystem() != target.system:
-                return False
-            # target_system is a MAVLink 2 extension; 0 means "not filled in".
-            if ack.target_system not in (0, our_system):
-                return False
-            return ack.target_component in (0, our_component)
+        def send(attempt: int) -> None:
+            self.endpoint.send(command_long(self.endpoint, command, params, attempt))
 
+        ours = ack_for_us(self.endpoint, command)
         with self.endpoint.queue("COMMAND_ACK", predicate=ours) as acks:
-            for attempt in range(resends + 1):
-                self.endpoint.send(
-                    mavlink.MAVLink_command_long_message(
-                        target.system, target.component, command, attempt & 0xFF, *values
-                    )
+            asked = await ask_until_answered(
+                send,
+                acks,
+                lambda ack: True,
+                resend_s=wait,
+                timeout_s=wait * (resends + 1),
+                max_attempts=resends + 1,
+                kind=command_name(command),
+            )
+            if asked.answer is None:
+                raise CommandTimeout(
+                    f"{command_name(command)}: no COMMAND_ACK from system {target.system} after "
+                    f"{asked.attempts} attempt(s) of {wait:g} s — is the link up both ways?",
+                    command,
+                    None,
                 )
-                ack = await self._final_ack(acks, wait, command, target.system)
-                if ack is None:
-                    continue
-                if ack.result != mavlink.MAV_RESULT_ACCEPTED:
-                    raise CommandRejected(
-                        f"{command_name(command)} refused by system {target.system}: "
-                        f"{result_name(ack.result)}",
-                        command,
-                        ack.result,
-                    )
-                return CommandAck(command, ack.result, ack.result_param2, attempt + 1)
-        raise CommandTimeout(
-            f"{command_name(command)}: no COMMAND_ACK from system {target.system} after "
-            f"{resends + 1} attempt(s) of {wait:g} s — is the link up both ways?",
-            command,
-            None,
-        )
+            ack = await self._final(acks, asked.answer, command, target.system)
+        if ack.result != mavlink.MAV_RESULT_ACCEPTED:
+            raise CommandRejected(
+                f"{command_name(command)} refused by system {target.system}: "
+                f"{result_name(ack.result)}",
+                command,
+                ack.result,
+            )
+        return CommandAck(command, ack.result, ack.result_param2, asked.attempts)
 
-    async def _final_ack(
-        self, acks: MessageQueue, wait: float, command: int, system: int
-    ) -> Message | None:
-        """The first final ACK, waiting through IN_PROGRESS; ``None`` if none came in ``wait`` s."""
-        try:
-            ack = await acks.get(wait)
-        except TimeoutError:
-            return None
+    async def _final(self, acks: MessageQueue, ack: Message, command: int, system: int) -> Message:
+        """The final ACK, waiting through IN_PROGRESS without resending (a resend would
+        restart a long-running command)."""
         while ack.result == mavlink.MAV_RESULT_IN_PROGRESS:
-            # Long-running: resending would restart it, so only wait for the outcome.
             try:
                 ack = await acks.get(self.settings.in_progress_timeout_s)
             except TimeoutError:

@@ -16,7 +16,6 @@ bytewise value works on the packet's raw payload bytes, not on a float copy.
 
 from __future__ import annotations
 
-import asyncio
 import enum
 import math
 import struct
@@ -26,6 +25,7 @@ from dataclasses import dataclass
 from mavdq.link.codec import mavlink
 from mavdq.link.endpoint import MavlinkEndpoint, Message, Target
 from mavdq.link.errors import ParamError
+from mavdq.link.requests import ask_until_answered
 from mavdq.link.settings import ParamSettings
 
 _MAX_NAME = 16
@@ -63,6 +63,7 @@ def _type_name(param_type: int) -> str:
 
 def decode_value(raw: bytes, param_type: int, encoding: ParamEncoding) -> float | int:
     """The parameter's value from the 4 raw bytes of ``param_value``."""
+    as_float: float
     (as_float,) = _FLOAT.unpack(raw)
     if param_type == mavlink.MAV_PARAM_TYPE_REAL32:
         return as_float
@@ -93,6 +94,7 @@ def encode_value(name: str, value: float, param_type: int, encoding: ParamEncodi
             raise ParamError(f"{name}: {integer} cannot travel exactly as a float")
         return float(integer)
     raw = struct.pack(fmt, integer).ljust(4, b"\0")
+    as_float: float
     (as_float,) = _FLOAT.unpack(raw)
     if _FLOAT.pack(as_float) != raw:
         # A signalling-NaN bit pattern: pymavlink's float packing would alter it.
@@ -165,28 +167,36 @@ class ParamClient:
         def answers(msg: Message) -> bool:
             return msg.param_id == name and msg.get_srcSystem() == target.system
 
-        loop = asyncio.get_running_loop()
+        other: list[ParamValue] = []
+        got: list[ParamValue] = []
+
+        def is_answer(reply: Message) -> bool:
+            value = decode_value(raw_param_bytes(reply), reply.param_type, self.encoding)
+            echoed = ParamValue(name, value, reply.param_type)
+            if wanted is None or wanted(echoed):
+                got.append(echoed)
+                return True
+            other.append(echoed)
+            return False
+
         attempts = self.settings.retries + 1
-        other: ParamValue | None = None
         with self.endpoint.queue("PARAM_VALUE", predicate=answers) as replies:
-            for _ in range(attempts):
-                self.endpoint.send(request)
-                deadline = loop.time() + self.settings.timeout_s
-                while (remaining := deadline - loop.time()) > 0:
-                    try:
-                        reply = await replies.get(remaining)
-                    except TimeoutError:
-                        break
-                    value = decode_value(raw_param_bytes(reply), reply.param_type, self.encoding)
-                    got = ParamValue(name, value, reply.param_type)
-                    if wanted is None or wanted(got):
-                        return got
-                    other = got
-        if other is not None:
+            outcome = await ask_until_answered(
+                lambda _attempt: self.endpoint.send(request),
+                replies,
+                is_answer,
+                resend_s=self.settings.timeout_s,
+                timeout_s=self.settings.timeout_s * attempts,
+                max_attempts=attempts,
+                kind=f"PARAM_VALUE ({verb})",
+            )
+        if got:
+            return got[0]
+        if other:
             raise ParamError(
-                f"{name}: asked for {asked}, system {target.system} kept {other.value}"
+                f"{name}: asked for {asked}, system {target.system} kept {other[-1].value}"
             )
         raise ParamError(
-            f"{name}: no PARAM_VALUE from system {target.system} after {attempts} {verb} "
+            f"{name}: no PARAM_VALUE from system {target.system} after {outcome.attempts} {verb} "
             f"attempt(s) of {self.settings.timeout_s:g} s — does this autopilot have it?"
         )

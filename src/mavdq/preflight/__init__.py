@@ -2,13 +2,14 @@
 before arming.
 
 Each check answers one question a pilot asks before handing the vehicle to mavdq, and
-every no-go carries its exact fix. The checks only read: they ask for messages
-(``MAV_CMD_REQUEST_MESSAGE``) and set the two control streams to the loop rate
+every no-go carries its exact fix; a warning is a go whose caveat says what to do. The
+checks only read: they ask for messages (``MAV_CMD_REQUEST_MESSAGE``, again until each
+arrives) and set the two control streams to the loop rate
 (``MAV_CMD_SET_MESSAGE_INTERVAL``, as ``fly`` does anyway); they never set a
 parameter, change a mode or arm. One module per question:
 
 identity   which autopilot, vehicle and firmware (AUTOPILOT_VERSION)
-params     the parameters mavdq depends on (the profile's check, PX4 COM_RCL_EXCEPT)
+params     the parameters mavdq depends on (the profile's check, PX4 COM_RCL_EXCEPT vs RC)
 readiness  estimator flags and SYS_STATUS pre-arm state, waiting for them
 rates      ATTITUDE / LOCAL_POSITION_NED arrival rate and gaps at the loop rate
 budget     serial link arithmetic (pure; ``link_budget`` works without a vehicle)
@@ -29,7 +30,7 @@ from mavdq.preflight.budget import (
 )
 from mavdq.preflight.firmware import FirmwareVersion, decode_flight_sw_version
 from mavdq.preflight.readiness import estimator_flags_ok
-from mavdq.preflight.results import CheckResult, all_go, no_go
+from mavdq.preflight.results import CheckResult, Verdict, all_go, no_go, warnings
 from mavdq.preflight.run import run_checks
 from mavdq.preflight.settings import PreflightSettings, load_preflight_settings
 
@@ -38,6 +39,7 @@ __all__ = [
     "FirmwareVersion",
     "LinkBudget",
     "PreflightSettings",
+    "Verdict",
     "all_go",
     "check_link_budget",
     "decode_flight_sw_version",
@@ -48,4 +50,5 @@ __all__ = [
     "lowest_baud_that_fits",
     "no_go",
     "run_checks",
+    "warnings",
 ]

@@ -1,13 +1,14 @@
-"""Small helpers the checks share: who sent a message, asking for one message."""
+"""Small helpers the checks share: enum names, who sent a message, asking for one."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 from mavdq.link.codec import mavlink
-from mavdq.link.endpoint import MavlinkEndpoint, Message, Target
-from mavdq.link.errors import CommandError
+from mavdq.link.endpoint import MavlinkEndpoint
 from mavdq.link.profiles import AutopilotProfile
+from mavdq.link.requests import Asked, from_target, request_message
+from mavdq.preflight.settings import PreflightSettings
+
+__all__ = ["ask_for", "enum_name", "from_target"]
 
 
 def enum_name(enum: str, value: int) -> str:
@@ -15,21 +16,19 @@ def enum_name(enum: str, value: int) -> str:
     return entry.name if entry is not None else f"{enum} {value}"
 
 
-def from_target(target: Target) -> Callable[[Message], bool]:
-    def accept(msg: Message) -> bool:
-        return (msg.get_srcSystem(), msg.get_srcComponent()) == (target.system, target.component)
-
-    return accept
-
-
-async def request_message(
-    endpoint: MavlinkEndpoint, profile: AutopilotProfile, msg_id: int, timeout: float
-) -> bool:
-    """MAV_CMD_REQUEST_MESSAGE once (common.xml); False when refused or unanswered."""
-    try:
-        await profile.commands(endpoint).long(
-            mavlink.MAV_CMD_REQUEST_MESSAGE, (msg_id,), timeout=timeout, retries=0
-        )
-    except CommandError:
-        return False
-    return True
+async def ask_for(
+    endpoint: MavlinkEndpoint,
+    profile: AutopilotProfile,
+    settings: PreflightSettings,
+    name: str,
+    timeout_s: float | None = None,
+) -> Asked:
+    """One ``name`` message from the target, asked for again every ``link.command.timeout_s``
+    until it comes or ``timeout_s`` (default ``reply_timeout_s``) passes; a refusal raises
+    :class:`~mavdq.link.errors.CommandRejected`."""
+    return await request_message(
+        endpoint,
+        name,
+        resend_s=profile.settings.command.timeout_s,
+        timeout_s=settings.reply_timeout_s if timeout_s is None else timeout_s,
+    )

@@ -6,10 +6,11 @@ import asyncio
 import contextlib
 
 from mavdq.link.codec import mavlink
-from mavdq.link.endpoint import MavlinkEndpoint, Message
-from mavdq.link.errors import CommandError
+from mavdq.link.endpoint import MavlinkEndpoint
+from mavdq.link.errors import CommandRejected
 from mavdq.link.profiles import AutopilotProfile
-from mavdq.preflight.common import enum_name, from_target, request_message
+from mavdq.link.requests import Asked, request_message
+from mavdq.preflight.common import ask_for, enum_name
 from mavdq.preflight.firmware import decode_flight_sw_version
 from mavdq.preflight.results import CheckResult
 from mavdq.preflight.settings import PreflightSettings
@@ -32,27 +33,27 @@ _MULTIROTORS = frozenset(
 
 
 async def request_autopilot_version(
-    endpoint: MavlinkEndpoint, profile: AutopilotProfile, timeout: float
-) -> Message | None:
-    """AUTOPILOT_VERSION via MAV_CMD_REQUEST_MESSAGE, or the older
-    MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES if that is refused; None after ``timeout``."""
-    target = endpoint.require_target()
+    endpoint: MavlinkEndpoint, profile: AutopilotProfile, settings: PreflightSettings
+) -> Asked:
+    """AUTOPILOT_VERSION via MAV_CMD_REQUEST_MESSAGE, asked again until it comes or
+    ``reply_timeout_s`` passes; if the autopilot refuses that command, the rest of the time
+    goes to the older MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES (param1 = 1, common.xml)."""
     loop = asyncio.get_running_loop()
-    deadline = loop.time() + timeout
-    with endpoint.queue("AUTOPILOT_VERSION", predicate=from_target(target)) as replies:
-        asked = await request_message(
-            endpoint, profile, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, timeout
+    deadline = loop.time() + settings.reply_timeout_s
+    try:
+        return await ask_for(endpoint, profile, settings, "AUTOPILOT_VERSION")
+    except CommandRejected:
+        pass
+    with contextlib.suppress(CommandRejected):
+        return await request_message(
+            endpoint,
+            "AUTOPILOT_VERSION",
+            resend_s=profile.settings.command.timeout_s,
+            timeout_s=max(deadline - loop.time(), 0.0),
+            command=mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+            params=(1.0,),
         )
-        if not asked:
-            # Older firmware: the deprecated command; a reply may still come, wait for it.
-            with contextlib.suppress(CommandError):
-                await profile.commands(endpoint).long(
-                    mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, (1.0,), timeout=timeout
-                )
-        try:
-            return await replies.get(max(deadline - loop.time(), 0.0))
-        except TimeoutError:
-            return None
+    return Asked(None, 2, settings.reply_timeout_s)  # both commands refused
 
 
 async def check_identity(
@@ -82,16 +83,18 @@ async def check_identity(
             "ArduCopter)",
             {"autopilot": autopilot, "vehicle": vehicle},
         )
-    reply = await request_autopilot_version(endpoint, profile, settings.version_timeout_s)
+    asked = await request_autopilot_version(endpoint, profile, settings)
+    reply = asked.answer
     if reply is None:
         return CheckResult(
             name,
             False,
-            f"{heard}: no AUTOPILOT_VERSION within {settings.version_timeout_s:g} s",
+            f"{heard}: no AUTOPILOT_VERSION within {settings.reply_timeout_s:g} s "
+            f"({asked.attempts} requests)",
             "the autopilot did not answer MAV_CMD_REQUEST_MESSAGE(AUTOPILOT_VERSION): check "
-            "that the link carries our commands (GCS HEARTBEAT and COMMAND_LONG reach it) and "
-            "that the firmware is current",
-            {"autopilot": autopilot, "vehicle": vehicle},
+            "that the link carries our commands (GCS HEARTBEAT and COMMAND_LONG reach it), "
+            "that the firmware is current, or raise reply_timeout_s in the preflight config",
+            {"autopilot": autopilot, "vehicle": vehicle, "requests": asked.attempts},
         )
     version = decode_flight_sw_version(reply.flight_sw_version)
     values = {"autopilot": autopilot, "vehicle": vehicle, "firmware": str(version)}

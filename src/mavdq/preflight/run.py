@@ -71,7 +71,7 @@ async def run_checks(
     results += await _guarded("parameters", check_params(endpoint, profile))
     if profile.name == "px4":
         results += await _guarded(
-            "param COM_RCL_EXCEPT", check_px4_rc_loss_exception(endpoint, profile)
+            "param COM_RCL_EXCEPT", check_px4_rc_loss_exception(endpoint, profile, settings)
         )
     if isinstance(link, SerialSpec):
         results.append(check_link_budget(link, config, settings, signing=signing))

@@ -14,6 +14,12 @@ from mavdq.link.commands import CommandSender
 from mavdq.link.endpoint import MavlinkEndpoint, Message
 from mavdq.link.errors import LinkError
 from mavdq.link.params import ParamClient, ParamEncoding
+from mavdq.link.requests import (
+    HEARTBEAT_ASKS,
+    HEARTBEAT_LATE,
+    ask_until_answered,
+    heartbeat_request,
+)
 from mavdq.link.settings import LinkSettings
 
 # SET_ATTITUDE_TARGET as a body-rate setpoint: bit 7 (ATTITUDE_IGNORE) set, the three
@@ -190,16 +196,30 @@ class AutopilotProfile(ABC):
             )
 
         limit = self.settings.mode_change_timeout_s
+        beat = self.settings.heartbeat_period_s
         with endpoint.queue(*watch, predicate=from_target) as updates:
             await self.commands(endpoint).long(command, params)
             loop = asyncio.get_running_loop()
             deadline = loop.time() + limit
-            while (remaining := deadline - loop.time()) > 0:
+            late = loop.time() + min(HEARTBEAT_LATE * beat, limit)
+            while (remaining := late - loop.time()) > 0:
                 try:
                     update = await updates.get(remaining)
                 except TimeoutError:
                     break
                 if reached(update):
+                    return
+            # The streamed HEARTBEAT that would show it is late (lost?): ask for one.
+            if deadline - loop.time() > 0:
+                asked = await ask_until_answered(
+                    heartbeat_request(endpoint),
+                    updates,
+                    reached,
+                    resend_s=beat / HEARTBEAT_ASKS,
+                    timeout_s=deadline - loop.time(),
+                    kind=f"HEARTBEAT showing {what}",
+                )
+                if asked.answer is not None:
                     return
         last = endpoint.target_heartbeat
         now = self.decode_mode(last[0]) if last is not None else "unknown"

@@ -17,7 +17,7 @@ from mavdq.link.codec import mavlink
 from mavdq.link.connection import ConnectionSpec
 from mavdq.link.endpoint import Message
 from mavdq.link.profiles.base import ParamProblem, is_armed
-from mavdq.link.requests import request_message
+from mavdq.link.requests import HEARTBEAT_ASKS, HEARTBEAT_LATE, request_message
 from mavdq.preflight import all_go, load_preflight_settings, no_go, run_checks, warnings
 from mavdq.preflight.readiness import estimate_not_ready
 from mavdq.service import link_watch
@@ -25,13 +25,6 @@ from mavdq.service.backend import FlightEvents, Target, Unsubscribe
 from mavdq.service.link_watch import LinkWatch
 from mavdq.service.loop import ControlLoop, LoopStats, SetpointSink
 from mavdq.service.state import StateAssembler
-
-HEARTBEAT_LATE = 1.25
-"""A HEARTBEAT this many periods late is asked for (autopilots send it at 1 Hz, as the GCS:
-MAVLink heartbeat protocol), ``HEARTBEAT_ASKS`` times a period until it comes: at 30 % loss
-each way an ask fails half the time, so the ~18 asks before ``failsafe.link_loss_s`` (3 s)
-leave a false link loss about 1e-5 likely per late HEARTBEAT (every 0.25 s it was 1e-2)."""
-HEARTBEAT_ASKS = 10
 
 
 class MavlinkBackend:

@@ -87,6 +87,10 @@ class FlavourConfig(_Schema):
     streams_hz: dict[str, NonNegativeFloat]
     params: dict[str, ParamDefault]
     set_mode_acks: Annotated[int, Field(ge=1, le=3)] = 1
+    rc_present: bool = Field(
+        default=False,
+        description="an RC receiver (manual control) is connected and valid; SITL has none",
+    )
 
     @field_validator("params")
     @classmethod

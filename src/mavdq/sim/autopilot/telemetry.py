@@ -158,17 +158,36 @@ def home_position(
     )
 
 
-def sys_status(estimator_ready: bool, can_arm: bool) -> mavlink.MAVLink_sys_status_message:
-    """Pre-arm health (MAV_SYS_STATUS_PREARM_CHECK) is set only when arming would pass."""
+def rc_receiver_bits(flavour: str, rc_present: bool) -> tuple[int, int, int]:
+    """SYS_STATUS (present, enabled, health) bits of the RC receiver, as each autopilot sets
+    them. PX4 (streams/SYS_STATUS.hpp fillOutComponent, from commander's
+    rcAndDataLinkCheck.cpp): present while manual control is valid; without it the
+    check reports "No manual control input", so the bit is unhealthy and, being
+    "required, but missing", enabled. ArduPilot (ArduCopter/GCS_Mavlink.cpp): present and
+    enabled once a receiver was seen, nothing otherwise."""
+    bit = mavlink.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
+    if rc_present:
+        return bit, bit, bit
+    return (0, bit, 0) if flavour == "px4" else (0, 0, 0)
+
+
+def sys_status(
+    estimator_ready: bool,
+    can_arm: bool,
+    rc: tuple[int, int, int] = (0, 0, 0),
+) -> mavlink.MAVLink_sys_status_message:
+    """Pre-arm health (MAV_SYS_STATUS_PREARM_CHECK) is set only when arming would pass;
+    ``rc`` is :func:`rc_receiver_bits`."""
     health = SENSORS_ALWAYS_HEALTHY
     if estimator_ready:
         health |= SENSORS_WHEN_ESTIMATOR_READY
     if can_arm:
         health |= PREARM
+    rc_present, rc_enabled, rc_health = rc
     return mavlink.MAVLink_sys_status_message(
-        SENSORS_PRESENT,
-        SENSORS_PRESENT,
-        health,
+        SENSORS_PRESENT | rc_present,
+        SENSORS_PRESENT | rc_enabled,
+        health | rc_health,
         150,  # load, permille
         16_200,  # mV: a 4S pack
         -1,  # current unknown
