@@ -21,12 +21,6 @@ HERE = Reference(position=(0.0, 0.0, -1.0))
 
 
 @pytest.mark.realtime
-@pytest.mark.xfail(
-    strict=True,
-    reason="FlightRecorder.close() cancels the flush task while its write waits for a "
-    "thread pool worker: the queued write is cancelled and its rows are lost "
-    "(src/mavdq/service/recorder.py)",
-)
 async def test_closing_while_a_write_waits_for_a_thread_keeps_every_row(
     x650: ControllerConfig, tmp_path: Path
 ) -> None:

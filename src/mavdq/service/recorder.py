@@ -59,6 +59,7 @@ class FlightRecorder:
         self._rows: list[Row] = []
         self._file: AsyncTextIOWrapper | None = None
         self._task: asyncio.Task[None] | None = None
+        self._pending_write: asyncio.Future[None] | None = None
         self._state: VehicleState | None = None
         self.columns = (*COLUMNS, *controller.log_columns)
         self._no_extra = (float("nan"),) * len(controller.log_columns)
@@ -135,9 +136,17 @@ class FlightRecorder:
             text = "".join(chunks)
         else:
             text = _lines(rows)
+        # Shielded: close() may cancel the flush task while this write waits for a worker
+        # thread; the write itself must still happen, and close() waits for it.
+        write = asyncio.ensure_future(self._write(text, len(rows)))
+        self._pending_write = write
+        await asyncio.shield(write)
+
+    async def _write(self, text: str, count: int) -> None:
+        assert self._file is not None
         await self._file.write(text)
         await self._file.flush()
-        self.rows_written += len(rows)
+        self.rows_written += count
 
     async def _flush_loop(self) -> None:
         while True:
@@ -150,6 +159,9 @@ class FlightRecorder:
             with contextlib.suppress(asyncio.CancelledError):
                 await self._task
             self._task = None
+        if self._pending_write is not None:
+            await self._pending_write  # a write the cancelled flush had handed on
+            self._pending_write = None
         await self.flush(yielding=False)
         if self._file is not None:
             await self._file.close()
