@@ -64,9 +64,11 @@ def test_a_signal_mid_flight_holds_lands_and_flushes(tmp_path: Path, signum: int
     # The last command is the land; a late HEARTBEAT may still be asked for after it
     # (MAV_CMD_REQUEST_MESSAGE, the link watch's), which commands nothing.
     commands = [m for m in messages if m.get_type() == "COMMAND_LONG" and from_mavdq(m)]
-    land = [m for m in commands if m.command != mavlink.MAV_CMD_REQUEST_MESSAGE]
-    assert land and land[-1].command == mavlink.MAV_CMD_NAV_LAND
-    assert all(m.param1 == mavlink.MAVLINK_MSG_ID_HEARTBEAT for m in commands if m not in land)
+    lands = [i for i, m in enumerate(commands) if m.command == mavlink.MAV_CMD_NAV_LAND]
+    assert lands, [m.command for m in commands]
+    after = [(m.command, m.param1) for m in commands[lands[-1] + 1 :]]
+    heartbeat = (mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HEARTBEAT)
+    assert all(asked == heartbeat for asked in after), after
 
 
 def test_the_autopilot_process_dying_mid_flight_is_a_link_loss(tmp_path: Path) -> None:
