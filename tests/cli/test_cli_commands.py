@@ -45,6 +45,7 @@ def test_a_command_module_that_fails_to_import_fails_mavdq_instead_of_vanishing(
         build_parser()
 
 
+@pytest.mark.realtime  # a subprocess: a fresh interpreter is the only clean import table
 def test_building_the_parser_imports_none_of_the_heavy_libraries() -> None:
     probe = (
         "import sys; from mavdq.cli import build_parser; build_parser(); "
