@@ -104,8 +104,8 @@ scenarios:
     wind: {force_ned_n: [1.0, 0.5, 0.0]}
 
   gust:
-    description: 1-cosine gust, 3 N east peak, 1.5 s long, at t = 5 s
-    gust: {start_s: 5.0, duration_s: 1.5, peak_force_ned_n: [0.0, 3.0, 0.0]}
+    description: 1-cosine gust, 3 N east peak, 1.5 s long, 12 s after arming
+    gust: {start_s: 12.0, duration_s: 1.5, peak_force_ned_n: [0.0, 3.0, 0.0]}
 
   turbulence:
     description: Dryden-style turbulence, moderate, 5 m/s mean wind
@@ -137,3 +137,50 @@ scenarios:
       attitude_bias_rad: [0.005, -0.005, 0.01]
       rate_noise_rad_s: 0.02
       rate_bias_rad_s: [0.005, 0.0, -0.005]
+
+  estimator:
+    description: >-
+      a navigation estimate like PX4 SIH's: position wandering 0.15 m RMS from the
+      truth, an independent 0.15 m/s velocity error, a 0.2-0.5 m position reset every
+      15 s on average
+    base: default
+    estimator:
+      position_wander_m: 0.15
+      position_wander_tau_s: 20.0
+      velocity_error_m_s: 0.15
+      velocity_error_tau_s: 3.0
+      reset_interval_s: 15.0
+      reset_step_m: [0.2, 0.5]
+
+  estimator_reset:
+    description: default, with one 0.5 m north reset of the position estimate 12 s after arming
+    base: default
+    estimator:
+      scheduled: [{at_s: 12.0, step_m: [0.5, 0.0, 0.0]}]
+
+  attitude_bias:
+    description: >-
+      default, with the attitude estimate 0.3 deg off in roll and pitch (a trim or
+      estimate bias: the acceleration-level offset ArduPilot SITL shows in calm air)
+    base: default
+    sensors:
+      attitude_bias_rad: [0.005236, 0.005236, 0.0]
+
+  combined:
+    description: wind + turbulence + mass_error + motor_loss + noisy + estimator at once
+    base: noisy
+    wind: {force_ned_n: [1.0, 0.5, 0.0]}
+    turbulence:
+      sigma_m_s: [1.5, 1.5, 0.7]
+      length_scale_m: [30.0, 30.0, 10.0]
+      mean_wind_m_s: 5.0
+    model_error: {mass_factor: 1.2, inertia_factor: [1.15, 1.15, 1.15]}
+    motor_efficiency: [0.85, 1.0, 1.0, 1.0]
+    estimator:
+      position_wander_m: 0.15
+      position_wander_tau_s: 20.0
+      velocity_error_m_s: 0.15
+      velocity_error_tau_s: 3.0
+      reset_interval_s: 15.0
+      reset_step_m: [0.2, 0.5]
+

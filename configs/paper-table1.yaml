@@ -55,6 +55,12 @@ samples:                        # telemetry beyond these is rejected, counted, n
   max_body_rate_dps: 2000.0     # |p|, |q|, |r| of ATTITUDE (≈ 35 rad/s, beyond any gyro range in use)
   max_angle_deg: 180.0          # |roll|, |pitch|, |yaw|
   reboot_time_drop_s: 1.0       # time_boot_ms falling further than this is a reboot
+estimate:                       # an estimate that resets or disagrees with itself (DESIGN §7)
+  reset_min_step_m: 0.1         # a position jump the velocity does not explain, this long or more,
+  reset_gate_sigmas: 6.0        # and this many sigmas of the usual innovation: a reset, not noise
+  innovation_tau_s: 2.0         # the innovation's sigma is averaged over this long
+  velocity_consistency_rad_s: 1.0  # below this, velocity follows the position's own rate of change
+  max_gap_s: 0.5                # no reset is inferred across a telemetry gap longer than this
 geofence:                       # relative to the take-off point; a mission may override it
   shape: cylinder
   radius_m: 30.0
@@ -88,3 +94,9 @@ link:
   # GUID_TIMEOUT accepted range: ArduPilot default 3 s (ArduCopter/Parameters.cpp), too
   # long to keep flying the last body rates: set to 1 s by --set-params
   ardupilot: {guided_mode: GUIDED, guided_timeout_min_s: 0.2, guided_timeout_max_s: 1.0}
+  # In flight, ATTITUDE and LOCAL_POSITION_NED are asked for again (at most once per
+  # reassert_period_s) when the autopilot sends them below low_rate_fraction of the loop
+  # rate over that period, or leaves one silent for silence_share of
+  # failsafe.telemetry_timeout_s while its other packets arrive without a sequence gap:
+  # another ground station lowered it (autopilots keep one rate per message per link).
+  streams: {reassert_period_s: 1.0, low_rate_fraction: 0.5, silence_share: 0.75}

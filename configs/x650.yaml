@@ -51,6 +51,39 @@ limits:
   climb_speed_max_m_s: 3.0
   descent_speed_max_m_s: 1.0
   vertical_speed_gain: 4.0    # 1/s: near a limit the height command is held to gain·(limit − speed)
+# --controller extended (docs/extended.md): these channels, plus a robust compensator of
+# Eq. 8's form on the translational sub-chain ξ'' = b1 (θ + Δθ), in NED, driven by the
+# position and the applied attitude; its output shifts the x/y channels' attitude
+# reference. It rejects what enters at the acceleration level (wind, a trim or attitude
+# bias, a CG offset), which the channels' own compensators cannot (DESIGN §3).
+extended:
+  f_o: 1.5              # rad/s; delay margin and noise bound it (mavdq analyze, docs/extended.md)
+# --controller cascade: a PX4-style baseline (docs/cascade.md), position P -> velocity PID
+# -> thrust vector and tilt -> attitude P -> body rates. Every gain is PX4's default
+# (PX4-Autopilot src/modules/mc_pos_control/multicopter_position_control_gain_params.yaml,
+# multicopter_position_control_limits_params.yaml, multicopter_position_control_params.yaml,
+# src/modules/mc_att_control/mc_att_control_params.yaml). Its other limits are the ones
+# above, shared with the paper's controller: limits.tilt_deg (PX4 MPC_TILTMAX_AIR, 45°
+# there), climb/descent_speed_max_m_s (MPC_Z_VEL_MAX_UP 3 / MPC_Z_VEL_MAX_DN 1.5 m/s),
+# thrust_min/max (MPC_THR_MIN 0.12 / MPC_THR_MAX 1), roll_pitch/yaw_rate_dps
+# (MC_ROLLRATE_MAX 220 / MC_YAWRATE_MAX 200 °/s), channels.z.model.hover_thrust
+# (MPC_THR_HOVER).
+cascade:
+  xy_p: 0.95             # MPC_XY_P, (m/s)/m
+  z_p: 1.0               # MPC_Z_P, (m/s)/m
+  xy_vel_p_acc: 1.8      # MPC_XY_VEL_P_ACC, (m/s²)/(m/s)
+  xy_vel_i_acc: 0.4      # MPC_XY_VEL_I_ACC, (m/s²)/m
+  xy_vel_d_acc: 0.2      # MPC_XY_VEL_D_ACC, (m/s²)/(m/s²)
+  z_vel_p_acc: 4.0       # MPC_Z_VEL_P_ACC
+  z_vel_i_acc: 2.0       # MPC_Z_VEL_I_ACC
+  z_vel_d_acc: 0.0       # MPC_Z_VEL_D_ACC
+  veld_lp_hz: 5.0        # MPC_VELD_LP: low-pass on the velocity derivative the D terms use
+  xy_vel_max_m_s: 12.0   # MPC_XY_VEL_MAX
+  thr_xy_marg: 0.3       # MPC_THR_XY_MARG: thrust kept for horizontal control in vertical saturation
+  roll_p: 4.0            # MC_ROLL_P, (rad/s)/rad
+  pitch_p: 4.0           # MC_PITCH_P
+  yaw_p: 2.8             # MC_YAW_P
+  yaw_weight: 0.4        # MC_YAW_WEIGHT: tilt first, yaw at this share of the attitude error
 failsafe:
   telemetry_timeout_s: 0.2
   stale_land_after_s: 1.0
@@ -62,6 +95,12 @@ samples:                        # telemetry beyond these is rejected, counted, n
   max_body_rate_dps: 2000.0     # |p|, |q|, |r| of ATTITUDE (≈ 35 rad/s, beyond any gyro range in use)
   max_angle_deg: 180.0          # |roll|, |pitch|, |yaw|
   reboot_time_drop_s: 1.0       # time_boot_ms falling further than this is a reboot
+estimate:                       # an estimate that resets or disagrees with itself (DESIGN §7)
+  reset_min_step_m: 0.1         # a position jump the velocity does not explain, this long or more,
+  reset_gate_sigmas: 6.0        # and this many sigmas of the usual innovation: a reset, not noise
+  innovation_tau_s: 2.0         # the innovation's sigma is averaged over this long
+  velocity_consistency_rad_s: 4.0  # below this, velocity follows the position's own rate of change
+  max_gap_s: 0.5                # no reset is inferred across a telemetry gap longer than this
 geofence:                       # relative to the take-off point; a mission may override it
   shape: cylinder
   radius_m: 30.0
@@ -94,3 +133,9 @@ link:
   # GUID_TIMEOUT accepted range: ArduPilot default 3 s (ArduCopter/Parameters.cpp), too
   # long to keep flying the last body rates: set to 1 s by --set-params
   ardupilot: {guided_mode: GUIDED, guided_timeout_min_s: 0.2, guided_timeout_max_s: 1.0}
+  # In flight, ATTITUDE and LOCAL_POSITION_NED are asked for again (at most once per
+  # reassert_period_s) when the autopilot sends them below low_rate_fraction of the loop
+  # rate over that period, or leaves one silent for silence_share of
+  # failsafe.telemetry_timeout_s while its other packets arrive without a sequence gap:
+  # another ground station lowered it (autopilots keep one rate per message per link).
+  streams: {reassert_period_s: 1.0, low_rate_fraction: 0.5, silence_share: 0.75}

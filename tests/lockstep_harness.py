@@ -21,6 +21,7 @@ from typing import Any
 import yaml
 
 from mavdq.config import load_controller_config
+from mavdq.config.schema import ControllerConfig
 from mavdq.errors import UserError
 from mavdq.link import MavlinkEndpoint, profile_for
 from mavdq.link.transport import Transport
@@ -210,6 +211,31 @@ def fly_lockstep(
         return Flown(fly(plan, link, ui), said=ui.said)
     except UserError as exc:
         return Flown(None, str(exc), ui.said)
+
+
+def fly_scenario(
+    mission: Path,
+    scenario: str,
+    log_dir: Path,
+    *,
+    config: ControllerConfig | None = None,
+    controller: str = "paper",
+    seed: int = 0,
+) -> dict[str, Any]:
+    """``mavdq fly MISSION --scenario SCENARIO`` on the PX4 mock, no logs: its report."""
+    plan = FlightPlan(
+        mission=load_mission(mission),
+        mission_path=str(mission),
+        config=config or load_controller_config(X650),
+        config_path=str(X650),
+        log_dir=log_dir,
+        arm_allowed=True,
+        builtin_mock=True,
+        controller=controller,
+        logs=False,
+    )
+    link = LinkChoice(url=None, mock_scenario=scenario, mock_seed=seed)
+    return fly(plan, link, _Quiet()).report
 
 
 class RequestLog(logging.Handler):

@@ -28,6 +28,7 @@ if TYPE_CHECKING:
     from mavdq.mission.schema import Criteria
     from mavdq.service.flight import FlightOutcome
 
+
 def register(subparsers: Subparsers) -> None:
     parser = subparsers.add_parser(
         "fly",

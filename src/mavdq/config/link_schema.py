@@ -15,6 +15,7 @@ from pydantic import Field
 from mavdq.config.strict import PositiveFloat, StrictModel
 
 Retries = Annotated[int, Field(ge=0, le=20)]
+Share = Annotated[float, Field(gt=0.0, lt=1.0)]
 
 
 class CommandSettings(StrictModel):
@@ -57,6 +58,25 @@ class ArduPilotSettings(StrictModel):
     )
 
 
+class StreamSettings(StrictModel):
+    """In flight: the control streams kept at the rate mavdq asked for. Another ground
+    station on the link may lower them (autopilots keep one rate per message per link)."""
+
+    reassert_period_s: PositiveFloat = Field(
+        description="ask for ATTITUDE and LOCAL_POSITION_NED at the loop rate again at most "
+        "this often, and measure their rates over this window"
+    )
+    low_rate_fraction: Share = Field(
+        description="a stream below this fraction of the loop rate over reassert_period_s, "
+        "even counting every packet the link lost as one of its, is asked for again"
+    )
+    silence_share: Share = Field(
+        description="a stream silent for this share of failsafe.telemetry_timeout_s while "
+        "the autopilot's other packets arrive without a gap in their sequence numbers is "
+        "asked for again: early enough to arrive before the stale-telemetry failsafe"
+    )
+
+
 class LinkSettings(StrictModel):
     heartbeat_period_s: PositiveFloat = Field(description="GCS HEARTBEAT period (MAVLink: 1 Hz)")
     connect_timeout_s: PositiveFloat = Field(description="TCP connect timeout")
@@ -72,3 +92,4 @@ class LinkSettings(StrictModel):
     params: ParamSettings
     px4: Px4Settings
     ardupilot: ArduPilotSettings
+    streams: StreamSettings

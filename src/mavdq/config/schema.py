@@ -298,6 +298,41 @@ class FenceBrake(StrictModel):
     )
 
 
+class EstimateSettings(StrictModel):
+    """How the service keeps the controller calm on a navigation estimate that resets or
+    whose position and velocity disagree (:mod:`mavdq.service.estimate`)."""
+
+    reset_min_step_m: PositiveFloat = Field(
+        description="a position step beyond what the velocity explains, at least this "
+        "long, is an estimator reset: the reference frame is shifted by it"
+    )
+    reset_gate_sigmas: PositiveFloat = Field(
+        description="... and at least this many standard deviations of the usual "
+        "sample-to-sample innovation (noise is never taken for a reset)"
+    )
+    innovation_tau_s: PositiveFloat = Field(
+        description="s over which that standard deviation is averaged"
+    )
+    velocity_consistency_rad_s: NonNegativeFloat = Field(
+        description="bandwidth of the correction that makes the velocity agree with the "
+        "position's own rate of change below it (0: velocity used as reported)"
+    )
+    max_gap_s: PositiveFloat = Field(
+        description="samples further apart than this restart the guard (no reset is "
+        "inferred across a telemetry gap)"
+    )
+
+
+class ExtendedSettings(StrictModel):
+    """What ``--controller extended`` adds to the paper's channels
+    (:mod:`mavdq.control.extended`, docs/extended.md)."""
+
+    f_o: PositiveFloat = Field(
+        description="rad/s: bandwidth of the robust filter F_o(p) = f_o²/(p + f_o)² of the "
+        "translational compensator on ξ'' = a0 ξ + a1 ξ' + b1 (θ + Δθ)"
+    )
+
+
 class FlightSettings(StrictModel):
     """How ``mavdq fly`` walks a flight through its stages."""
 
@@ -325,16 +360,54 @@ class _ControllerConfigBase(StrictModel):
     )
     failsafe: Failsafe
     samples: SampleLimits
+    estimate: EstimateSettings
     geofence: Geofence
     fence_brake: FenceBrake
     flight: FlightSettings
     link: LinkSettings
+    extended: ExtendedSettings | None = Field(
+        default=None,
+        description="--controller extended: the paper's channels plus a compensator on the "
+        "translational sub-chain (absent: that controller refuses the config)",
+    )
+
+
+class CascadeGains(StrictModel):
+    """Gains of ``--controller cascade`` (:mod:`mavdq.control.cascade`), named after the PX4
+    parameters they stand for (``xy_vel_p_acc`` is ``MPC_XY_VEL_P_ACC``). Its tilt, thrust,
+    rate and vertical-speed limits and its hover thrust are the config's ``limits`` and
+    ``channels.z.model.hover_thrust``, shared with the paper's controller."""
+
+    xy_p: PositiveFloat = Field(description="MPC_XY_P: m/s of velocity per m of position error")
+    z_p: PositiveFloat = Field(description="MPC_Z_P: m/s of velocity per m of height error")
+    xy_vel_p_acc: PositiveFloat = Field(description="MPC_XY_VEL_P_ACC: m/s² per m/s")
+    xy_vel_i_acc: NonNegativeFloat = Field(description="MPC_XY_VEL_I_ACC: m/s² per m")
+    xy_vel_d_acc: NonNegativeFloat = Field(description="MPC_XY_VEL_D_ACC: m/s² per m/s²")
+    z_vel_p_acc: PositiveFloat = Field(description="MPC_Z_VEL_P_ACC: m/s² per m/s")
+    z_vel_i_acc: NonNegativeFloat = Field(description="MPC_Z_VEL_I_ACC: m/s² per m")
+    z_vel_d_acc: NonNegativeFloat = Field(description="MPC_Z_VEL_D_ACC: m/s² per m/s²")
+    veld_lp_hz: NonNegativeFloat = Field(
+        description="MPC_VELD_LP: low-pass cutoff of the velocity derivative, Hz (0: none)"
+    )
+    xy_vel_max_m_s: PositiveFloat = Field(description="MPC_XY_VEL_MAX: horizontal speed, m/s")
+    thr_xy_marg: Annotated[float, Field(ge=0.0, lt=1.0)] = Field(
+        description="MPC_THR_XY_MARG: thrust kept for horizontal control when vertical saturates"
+    )
+    roll_p: PositiveFloat = Field(description="MC_ROLL_P: rad/s per rad")
+    pitch_p: PositiveFloat = Field(description="MC_PITCH_P: rad/s per rad")
+    yaw_p: PositiveFloat = Field(description="MC_YAW_P: rad/s per rad")
+    yaw_weight: Annotated[float, Field(ge=0.0, le=1.0)] = Field(
+        description="MC_YAW_WEIGHT: share of yaw in the attitude error, tilt first"
+    )
 
 
 class RateControllerConfig(_ControllerConfigBase):
     input: Literal["rate"]
     channels: RateChannels
     limits: RateLimits
+    cascade: CascadeGains | None = Field(
+        default=None, description="gains of --controller cascade (PX4-style baseline)"
+    )
 
 
 class TorqueControllerConfig(_ControllerConfigBase):

@@ -29,7 +29,6 @@ from mavdq.link.transports import open_transport
 log = logging.getLogger(__name__)
 
 
-
 class Message(Protocol):
     """A decoded MAVLink message: what pymavlink's ``MAVLink_message`` is to mavdq.
 
@@ -69,6 +68,17 @@ InboundFilter = Callable[[Message], bool]
 ALL_MESSAGES = "*"
 SEQ_REORDER_WINDOW = 128
 """A sequence number this far or more "ahead" of the newest is taken as a late packet."""
+
+
+def is_vehicle_heartbeat(msg: Message) -> bool:
+    """A HEARTBEAT an autopilot sends, not a ground station's or a companion's.
+
+    A shared link carries the HEARTBEATs of every member: QGroundControl and MAVProxy
+    send MAV_TYPE_GCS, companion computers, cameras and gimbals MAV_AUTOPILOT_INVALID
+    (MAVLink heartbeat protocol), often under the vehicle's own system id (MAVROS
+    defaults to system 1). None of them shows the vehicle's mode, arming or presence.
+    """
+    return bool(msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID and msg.type != mavlink.MAV_TYPE_GCS)
 
 
 @dataclass(slots=True)
@@ -395,10 +405,10 @@ class MavlinkEndpoint:
     # --- target ------------------------------------------------------------------
 
     def _on_heartbeat(self, msg: Message, t: float) -> None:
+        if not is_vehicle_heartbeat(msg):
+            return  # a GCS, a camera, a companion computer: not something to fly
         source = (msg.get_srcSystem(), msg.get_srcComponent())
         if self._target is None:
-            if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID or msg.type == mavlink.MAV_TYPE_GCS:
-                return  # a GCS, a camera, a companion computer: not something to fly
             if self._sysid is not None and source[0] != self._sysid:
                 return
             self._target = Target(source[0], source[1], msg.autopilot, msg.type)
@@ -418,6 +428,20 @@ class MavlinkEndpoint:
         if self._target is None:
             raise LinkError(f"{self.name}: no autopilot heard yet; wait for its HEARTBEAT first")
         return self._target
+
+    def from_target(self, msg: Message) -> bool:
+        """Sent by the target itself: its system and its component (a camera, a gimbal
+        or a companion computer may share the vehicle's system id)."""
+        target = self._target
+        return (
+            target is not None
+            and msg.get_srcSystem() == target.system
+            and msg.get_srcComponent() == target.component
+        )
+
+    def is_target_heartbeat(self, msg: Message) -> bool:
+        """The target autopilot's own HEARTBEAT (:func:`is_vehicle_heartbeat`, from it)."""
+        return self.from_target(msg) and is_vehicle_heartbeat(msg)
 
     @property
     def target_heartbeat(self) -> tuple[Message, float] | None:

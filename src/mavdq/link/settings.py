@@ -17,6 +17,7 @@ from mavdq.config.link_schema import (
     LinkSettings,
     ParamSettings,
     Px4Settings,
+    StreamSettings,
 )
 from mavdq.config.loader import format_validation_error, read_yaml_mapping
 from mavdq.errors import ConfigError
@@ -27,6 +28,7 @@ __all__ = [
     "LinkSettings",
     "ParamSettings",
     "Px4Settings",
+    "StreamSettings",
     "load_link_settings",
     "parse_link_settings",
 ]

@@ -32,6 +32,7 @@ from mavdq.service.loop import ControlLoop, LoopMode, LoopStats, TickRecord
 from mavdq.service.recorder import FlightRecorder
 from mavdq.service.report import ErrorLog, axis_results, build_report, judge
 from mavdq.service.state import SAMPLE_FAILSAFES, StateAssembler
+from mavdq.service.truth import TruthSource
 
 _T = TypeVar("_T")
 AxisErrors = tuple[float, float, float, float]
@@ -56,9 +57,7 @@ class SilentUi:
     def status(self, text: str) -> None:
         pass
 
-    def progress(
-        self, mission_t: float, duration: float, phase: str, errors: AxisErrors
-    ) -> None:
+    def progress(self, mission_t: float, duration: float, phase: str, errors: AxisErrors) -> None:
         pass
 
 
@@ -83,6 +82,13 @@ class FlightPlan:
     """--resume: after a link loss, re-enter offboard when the link returns (link_watch)"""
     param_sets: tuple[tuple[str, float], ...] = ()
     """--set-param NAME=VALUE: set (and confirm) before the parameter checks"""
+    truth: TruthSource | None = None
+    """the vehicle's true state, where it is known: set by the built-in mock's runner
+    (:func:`mavdq.service.runner.fly`) from its plant, never by a caller. With it the
+    report adds ``axes_true`` and flight.csv the truth columns (:mod:`.truth`)"""
+    logs: bool = True
+    """False: no flight.csv and no flight.tlog (a campaign keeps only the report); the
+    report itself is computed exactly as with them"""
 
 
 @dataclass
@@ -107,6 +113,8 @@ class Flight:
         self.ui = ui or SilentUi()
         self.failsafes: list[str] = []
         self.errors = ErrorLog()
+        self.true_errors: ErrorLog | None = ErrorLog() if plan.truth is not None else None
+        """true position and yaw minus the same reference, tick by tick (None: no truth)"""
         self.compiled: CompiledMission | None = None
         self.loop: ControlLoop | None = None
         self.flown = False
@@ -141,10 +149,16 @@ class Flight:
             tilt_compensation=backend.tilt_compensation_by_controller,
         )
         state = StateAssembler(
-            target.system, plan.config.samples, target_component=target.component
+            target.system,
+            plan.config.samples,
+            target_component=target.component,
+            estimate=plan.config.estimate,
         )
         recorder = FlightRecorder(
-            plan.log_dir / "flight.csv", controller, plan.config.flight.log_flush_period_s
+            plan.log_dir / "flight.csv" if plan.logs else None,
+            controller,
+            plan.config.flight.log_flush_period_s,
+            truth=plan.truth is not None,
         )
         await recorder.start()
         loop = self._make_loop(controller, state, backend.setpoint_sink(), recorder)
@@ -424,19 +438,32 @@ class Flight:
         self, recorder: FlightRecorder, state: StateAssembler
     ) -> Callable[[TickRecord], None]:
         errors = self.errors
+        truth, true_errors = self.plan.truth, self.true_errors
 
         def record(tick: TickRecord) -> None:
             vehicle = state.vehicle_state() if state.complete else None
             recorder.observe_state(vehicle)
+            true = truth() if truth is not None else None
+            recorder.observe_truth(true)
             recorder(tick)
-            if tick.reference is not None and vehicle is not None:
+            reference = tick.reference
+            if reference is not None and vehicle is not None:
                 errors.add(
                     tick.mission_t,
                     vehicle.position_ned,
-                    tick.reference.position,
+                    reference.position,
                     vehicle.euler[2],
-                    tick.reference.yaw,
+                    reference.yaw,
                 )
+                # The same ticks as ``errors``: both sets of figures cover the same samples.
+                if true is not None and true_errors is not None:
+                    true_errors.add(
+                        tick.mission_t,
+                        true.position_ned,
+                        reference.position,
+                        true.yaw,
+                        reference.yaw,
+                    )
 
         return record
 
@@ -481,6 +508,9 @@ class Flight:
         compiled = self.compiled
         assert compiled is not None
         results = axis_results(self.errors, compiled)
+        true_results = (
+            axis_results(self.true_errors, compiled) if self.true_errors is not None else None
+        )
         misses = judge(results, compiled)
         t = self.errors.t
         if not (t and t[-1] >= compiled.duration - 2 * controller.dt):
@@ -492,10 +522,33 @@ class Flight:
             passed=not misses and not self.failsafes,
             duration_s=t[-1] if t else 0.0,
             results=results,
+            true_results=true_results,
             loop_stats=loop_stats,
             rate_hz=self.plan.config.loop_rate_hz,
             failsafes=self.failsafes,
             misses=misses,
-            extra={**extra, **self._safety_report(), "log_dir": str(self.plan.log_dir)},
+            extra={
+                **extra,
+                **self._safety_report(),
+                **_mission_layout(compiled),
+                "log_dir": str(self.plan.log_dir) if self.plan.logs else None,
+            },
         )
         return FlightOutcome(report, self.plan.log_dir, self.failsafes)
+
+
+def _mission_layout(compiled: CompiledMission) -> dict[str, Any]:
+    """The phases' windows and the pass criteria, for whoever reads the report without the
+    mission file (``mavdq report`` shades the phases and draws the bands from them)."""
+    kinds = ["takeoff", *(phase.kind for phase in compiled.mission.phases)]
+    windows = [
+        {
+            "name": w.name,
+            "kind": kind,
+            "start_s": w.start,
+            "steady_from_s": w.steady_from,
+            "end_s": w.end,
+        }
+        for w, kind in zip(compiled.windows, kinds, strict=True)
+    ]
+    return {"windows": windows, "criteria": compiled.mission.criteria.model_dump()}

@@ -37,7 +37,7 @@ from typing import Any
 
 from mavdq.config.schema import ControllerConfig
 from mavdq.link.codec import mavlink
-from mavdq.link.endpoint import MavlinkEndpoint, Message, Subscription
+from mavdq.link.endpoint import MavlinkEndpoint, Message, Subscription, is_vehicle_heartbeat
 from mavdq.link.errors import LinkError
 from mavdq.link.profiles import AutopilotProfile
 from mavdq.link.profiles.base import is_armed
@@ -134,8 +134,8 @@ class LinkWatch:
         return msg.get_srcSystem() == self.system and msg.get_srcComponent() == self.component
 
     def on_heartbeat(self, msg: Message, t: float) -> None:
-        if not self._from_target(msg):
-            return
+        if not self._from_target(msg) or not is_vehicle_heartbeat(msg):
+            return  # another member of the link: it says nothing of the vehicle's link
         stats = self.stats
         stats.heartbeats += 1
         if self._last_heartbeat is not None:

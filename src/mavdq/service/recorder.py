@@ -5,9 +5,10 @@ background task formats and writes them every ``flush_period_s``, a few rows
 between two looks at the socket; close() writes the rest, so an interrupted
 flight loses at most one flush period.
 Columns: time, phase, state, reference, errors, u_N and u_R per channel,
-setpoint, and the tick's flags (DESIGN §5), then the controller's own
-``log_columns``. Everything it reads of the controller is the contract of
-:mod:`mavdq.control.base`.
+setpoint, and the tick's flags (DESIGN §5); where the truth is known (the built-in
+mock), the true position and yaw (:data:`~mavdq.service.truth.TRUTH_COLUMNS`); then the
+controller's own ``log_columns``. Everything it reads of the controller is the contract
+of :mod:`mavdq.control.base`.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from mavdq.control.base import ERROR_STATE_SIZES, Controller
 from mavdq.control.types import RateSetpoint, VehicleState
 from mavdq.model.channel_model import CHANNELS
 from mavdq.service.loop import TickRecord
+from mavdq.service.truth import TRUTH_COLUMNS, TrueState
 
 if TYPE_CHECKING:
     from aiofiles.threadpool.text import AsyncTextIOWrapper
@@ -51,7 +53,16 @@ telemetry that arrived meanwhile waited for it."""
 class FlightRecorder:
     """Collects tick rows and writes ``flight.csv`` in the flight's log folder."""
 
-    def __init__(self, path: Path, controller: Controller, flush_period_s: float) -> None:
+    def __init__(
+        self,
+        path: Path | None,
+        controller: Controller,
+        flush_period_s: float,
+        *,
+        truth: bool = False,
+    ) -> None:
+        """``path`` None keeps nothing (a campaign's flights need only their report);
+        ``truth``: add the truth columns (fed by :meth:`observe_truth` each tick)."""
         self.path = path
         self.controller = controller
         self.flush_period_s = flush_period_s
@@ -61,10 +72,14 @@ class FlightRecorder:
         self._task: asyncio.Task[None] | None = None
         self._pending_write: asyncio.Future[None] | None = None
         self._state: VehicleState | None = None
-        self.columns = (*COLUMNS, *controller.log_columns)
+        self._truth = truth
+        self._true: tuple[float, ...] = _NAN4
+        self.columns = (*COLUMNS, *(TRUTH_COLUMNS if truth else ()), *controller.log_columns)
         self._no_extra = (float("nan"),) * len(controller.log_columns)
 
     async def start(self) -> FlightRecorder:
+        if self.path is None:
+            return self
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = await aiofiles.open(self.path, "w", encoding="utf-8")
         await self._file.write(",".join(self.columns) + "\n")
@@ -74,7 +89,13 @@ class FlightRecorder:
     def observe_state(self, state: VehicleState | None) -> None:
         self._state = state
 
+    def observe_truth(self, true: TrueState | None) -> None:
+        """The true state for the next row (a recorder made with ``truth=True``)."""
+        self._true = (*true.position_ned, true.yaw) if true is not None else _NAN4
+
     def __call__(self, tick: TickRecord) -> None:
+        if self.path is None:
+            return
         state = self._state
         s = (
             (*state.position_ned, *state.velocity_ned, *state.euler, *state.body_rates)
@@ -113,6 +134,7 @@ class FlightRecorder:
                 *uN,
                 *uR,
                 *spv,
+                *(self._true if self._truth else ()),
                 *extra,
             )
         )

@@ -2,7 +2,11 @@
 
 Errors are position minus reference in NED with z counted up (x north, y east,
 z up), yaw in degrees. ``rms`` and ``max_abs`` cover every phase after take-off;
-``steady_max_abs`` covers each phase after its settle time.
+``steady_max_abs`` covers each phase after its settle time. ``axes`` is the estimate
+(what the autopilot reported) minus the reference; ``axes_true``, only where the truth
+is known (the built-in mock, :mod:`.truth`), is the true position and yaw minus the same
+reference, same structure. The pass criteria judge ``axes``: the truth is for analysis,
+a real flight has none.
 
 ``loop.latency_ms_p50/p99`` is the span ``loop.latency_span`` names: with mavdq's own
 link, from the ATTITUDE handed to the control loop (already read from the socket and
@@ -104,6 +108,14 @@ def percentile_ms(values_ns: list[int], q: float) -> float:
     return float(np.percentile(values_ns, q)) / 1e6 if values_ns else math.nan
 
 
+def axes_json(results: dict[str, AxisResult]) -> dict[str, dict[str, float]]:
+    """``axes`` (or ``axes_true``) of the report: the three figures per axis."""
+    return {
+        axis: {"rms": r.rms, "max_abs": r.max_abs, "steady_max_abs": r.steady_max_abs}
+        for axis, r in results.items()
+    }
+
+
 def build_report(
     *,
     mission: str,
@@ -112,6 +124,7 @@ def build_report(
     passed: bool,
     duration_s: float,
     results: dict[str, AxisResult],
+    true_results: dict[str, AxisResult] | None = None,
     loop_stats: LoopStats,
     rate_hz: float,
     failsafes: list[str],
@@ -124,10 +137,8 @@ def build_report(
         "autopilot": autopilot,
         "passed": passed,
         "duration_s": duration_s,
-        "axes": {
-            axis: {"rms": r.rms, "max_abs": r.max_abs, "steady_max_abs": r.steady_max_abs}
-            for axis, r in results.items()
-        },
+        "axes": axes_json(results),
+        **({"axes_true": axes_json(true_results)} if true_results is not None else {}),
         "loop": {
             "rate_hz": rate_hz,
             "achieved_rate_hz": loop_stats.achieved_rate_hz(),

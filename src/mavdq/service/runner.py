@@ -4,17 +4,19 @@
 built-in mock flies in-process on its virtual clock (``--realtime`` paces it to
 the wall clock). ``--backend mavsdk`` carries the same flight through MAVSDK.
 Whichever it is, :class:`~mavdq.service.flight.Flight` runs the one sequence and
-:func:`_run` decides what a signal does.
+:func:`_run` decides what a signal does. On the built-in mock, and only there, the flight
+is also handed the plant's true state (``FlightPlan.truth``, :mod:`mavdq.service.truth`).
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import json
 import signal
 import time
-from collections.abc import Callable, Coroutine, Iterator
+from collections.abc import AsyncIterator, Callable, Coroutine, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
@@ -25,8 +27,10 @@ from mavdq.link import LinkError, MavlinkCodec, MavlinkEndpoint, SigningKey, Tlo
 from mavdq.link.transport import Transport
 from mavdq.service.backends.mavlink import MavlinkBackend
 from mavdq.service.flight import Flight, FlightOutcome, FlightPlan, FlightUi
+from mavdq.service.truth import TrueState
 
 if TYPE_CHECKING:
+    from mavdq.sim.autopilot.base import MockAutopilot
     from mavdq.sim.autopilot.config import Flavour
 
 Backend = Literal["pymavlink", "mavsdk"]
@@ -50,6 +54,10 @@ class LinkChoice:
     """wraps the built-in mock's in-process link (faults injected by tests)"""
     backend: Backend = "pymavlink"
     """what carries the MAVLink: mavdq's own link, or MAVSDK (PX4 only, needs ``url``)"""
+    mock_builder: Callable[[], MockAutopilot[Any]] | None = None
+    """builds the built-in mock instead of ``build_autopilot(mock_autopilot, mock_scenario,
+    mock_seed)``, which it must equal: a campaign's worker reuses the configs it has read
+    (no signing with it)"""
 
 
 def write_report(outcome: FlightOutcome, extra_path: Path | None) -> None:
@@ -138,14 +146,11 @@ def _signals(flight: Flight) -> Iterator[None]:
 
 async def _fly_mavlink(
     plan: FlightPlan,
-    open_endpoint: Callable[[TlogWriter], Coroutine[Any, Any, MavlinkEndpoint]],
+    open_endpoint: Callable[[TlogWriter | None], Coroutine[Any, Any, MavlinkEndpoint]],
     ui: FlightUi,
     torque_sink: Callable[[Setpoint], None] | None = None,
 ) -> FlightOutcome:
-    plan.log_dir.mkdir(parents=True, exist_ok=True)
-    async with TlogWriter(
-        plan.log_dir / "flight.tlog", plan.config.link.tlog_flush_period_s
-    ) as tlog:
+    async with _tlog(plan) as tlog:
         endpoint = await open_endpoint(tlog)
         try:
             backend = MavlinkBackend(
@@ -168,11 +173,24 @@ async def _fly_mavlink(
             await endpoint.close()
 
 
+@contextlib.asynccontextmanager
+async def _tlog(plan: FlightPlan) -> AsyncIterator[TlogWriter | None]:
+    """The flight's tlog in its log folder, or none at all when ``plan.logs`` is off."""
+    if not plan.logs:
+        yield None
+        return
+    plan.log_dir.mkdir(parents=True, exist_ok=True)
+    async with TlogWriter(
+        plan.log_dir / "flight.tlog", plan.config.link.tlog_flush_period_s
+    ) as tlog:
+        yield tlog
+
+
 async def _fly_real(plan: FlightPlan, link: LinkChoice, ui: FlightUi) -> FlightOutcome:
     url = link.url
     assert url is not None
 
-    async def open_real(tlog: TlogWriter) -> MavlinkEndpoint:
+    async def open_real(tlog: TlogWriter | None) -> MavlinkEndpoint:
         return await connect(
             url,
             plan.config.link,
@@ -200,9 +218,21 @@ def _fly_builtin(plan: FlightPlan, link: LinkChoice, ui: FlightUi) -> FlightOutc
             initial_timestamp=signing_timestamp(wall0),
             wall_clock=lambda: wall0 + autopilot.now,
         )
-    autopilot = build_autopilot(
-        link.mock_autopilot, scenario=link.mock_scenario, seed=link.mock_seed, signing=signing
-    )
+    if link.mock_builder is not None:
+        if signing is not None:
+            raise ValueError("LinkChoice.mock_builder: signing needs build_autopilot's mock")
+        autopilot = link.mock_builder()
+    else:
+        autopilot = build_autopilot(
+            link.mock_autopilot, scenario=link.mock_scenario, seed=link.mock_seed, signing=signing
+        )
+
+    def truth() -> TrueState:
+        # The plant's own state, read only (no noise drawn, nothing stepped).
+        true = autopilot.plant.true_state()
+        return TrueState(true.position_ned, true.euler[2])
+
+    plan = dataclasses.replace(plan, truth=truth)
     transport = LockstepTransport(LockstepMock(autopilot))
     loop = VirtualTimeEventLoop(transport, pace=link.realtime)
     wall0 -= transport.mock.now
@@ -212,7 +242,7 @@ def _fly_builtin(plan: FlightPlan, link: LinkChoice, ui: FlightUi) -> FlightOutc
         assert isinstance(setpoint, TorqueSetpoint)
         autopilot.set_torque_input(setpoint.torque_frd, setpoint.thrust_n)
 
-    async def open_mock(tlog: TlogWriter) -> MavlinkEndpoint:
+    async def open_mock(tlog: TlogWriter | None) -> MavlinkEndpoint:
         endpoint = MavlinkEndpoint(
             wrap(transport),
             plan.config.link,

@@ -10,6 +10,10 @@ older than the one held (a reordered packet) and the same sample twice (a
 duplicated packet) are refused and counted by reason. ``time_boot_ms`` falling by
 more than ``samples.reboot_time_drop_s`` is an autopilot reboot: both held samples
 are dropped (their time base is gone) and the new one is taken.
+
+A position sample that is taken then goes through the config's ``estimate:`` guard
+(:mod:`.estimate`): estimator resets are taken out and the velocity is made
+consistent with the position before the controller sees either.
 """
 
 from __future__ import annotations
@@ -18,8 +22,9 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from mavdq.config.schema import SampleLimits
+from mavdq.config.schema import EstimateSettings, SampleLimits
 from mavdq.control.types import VehicleState
+from mavdq.service.estimate import EstimateConditioner
 from mavdq.service.sample_filter import (
     ABSURD,
     NON_FINITE,
@@ -51,9 +56,13 @@ duplicates and reordered packets are a lossy link's normal and are only counted.
 @dataclass(slots=True)
 class Sample:
     values: tuple[float, float, float, float, float, float]
-    """ATTITUDE's roll, pitch, yaw, p, q, r or LOCAL_POSITION_NED's x, y, z, vx, vy, vz"""
+    """ATTITUDE's roll, pitch, yaw, p, q, r or LOCAL_POSITION_NED's x, y, z, vx, vy, vz,
+    as the controller flies on them"""
     time_boot_ms: int
     arrival: float
+    reported: tuple[float, ...] | None = None
+    """the values as they came, where the estimate guard changed them (duplicates are
+    recognised by these)"""
 
 
 class StateAssembler:
@@ -62,6 +71,8 @@ class StateAssembler:
     ``limits`` None checks finiteness only (and detects no reboot); a flight passes
     its config's ``samples:`` section. ``target_component`` None accepts any
     component of the target system (MAVSDK's samples carry no component).
+    ``estimate`` None flies on positions as reported; a flight passes its config's
+    ``estimate:`` section.
     """
 
     def __init__(
@@ -70,8 +81,11 @@ class StateAssembler:
         limits: SampleLimits | None = None,
         *,
         target_component: int | None = None,
+        estimate: EstimateSettings | None = None,
     ) -> None:
         self.target_system = target_system
+        self.estimate = None if estimate is None else EstimateConditioner(estimate)
+        """the estimate guard, or None"""
         self.target_component = target_component
         self.bounds = SampleBounds.from_limits(limits)
         self._reboot_drop_ms = math.inf if limits is None else limits.reboot_time_drop_s * 1000.0
@@ -83,12 +97,18 @@ class StateAssembler:
         """samples refused, per reason"""
         self.reboots = 0
         """autopilot reboots seen (time_boot_ms fell by more than the configured drop)"""
+        self._reset_counter: int | None = None
+        """the last ODOMETRY.reset_counter seen (PX4 sends it where it streams ODOMETRY)"""
         self._vehicle: tuple[Sample, Sample, VehicleState] | None = None
         """the last :meth:`vehicle_state` and the two samples it was built from"""
 
     def counts(self) -> dict[str, object]:
-        """For the report: every refusal by reason, and the reboots."""
-        return {"rejected": dict(self.rejections), "reboots": self.reboots}
+        """For the report: every refusal by reason, the reboots and the estimate guard's
+        resets."""
+        counts: dict[str, object] = {"rejected": dict(self.rejections), "reboots": self.reboots}
+        if self.estimate is not None:
+            counts["estimate"] = self.estimate.counts()
+        return counts
 
     def _reject(self, reason: str) -> bool:
         self.rejected += 1
@@ -122,10 +142,12 @@ class StateAssembler:
             self.reboots += 1
             self.attitude = None
             self.position = None
+            if self.estimate is not None:
+                self.estimate.restart()
             return True
         if drop > 0:
             return self._reject(OUT_OF_ORDER)
-        if drop == 0 and values == held.values:
+        if drop == 0 and values == (held.values if held.reported is None else held.reported):
             return self._reject(DUPLICATE)
         return True
 
@@ -144,8 +166,23 @@ class StateAssembler:
         problem = position_problem(values, self.bounds)
         if not self._take(msg, values, self.position, problem):
             return False
-        self.position = Sample(values, msg.time_boot_ms, arrival)
+        guard = self.estimate
+        if guard is None:
+            self.position = Sample(values, msg.time_boot_ms, arrival)
+        else:
+            used = guard.condition(msg.time_boot_ms, values)
+            self.position = Sample(used, msg.time_boot_ms, arrival, values)
         return True
+
+    def on_odometry_reset_counter(self, msg: Message, counter: int) -> None:
+        """ODOMETRY's ``reset_counter`` from the target: a change announces a reset that
+        the next position sample carries."""
+        if not self._from_target(msg) or self.estimate is None:
+            return
+        last = self._reset_counter
+        self._reset_counter = counter
+        if last is not None and counter != last:
+            self.estimate.expect_reset()
 
     @property
     def complete(self) -> bool:

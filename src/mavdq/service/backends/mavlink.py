@@ -15,7 +15,7 @@ from mavdq.errors import UserError
 from mavdq.link import AutopilotProfile, MavlinkEndpoint, profile_for, request_streams
 from mavdq.link.codec import mavlink
 from mavdq.link.connection import ConnectionSpec
-from mavdq.link.endpoint import Message
+from mavdq.link.endpoint import ALL_MESSAGES, Message
 from mavdq.link.profiles.base import ParamProblem, is_armed
 from mavdq.link.requests import HEARTBEAT_ASKS, HEARTBEAT_LATE, request_message
 from mavdq.preflight import all_go, load_preflight_settings, no_go, run_checks, warnings
@@ -24,6 +24,7 @@ from mavdq.service import link_watch
 from mavdq.service.backend import FlightEvents, Target, Unsubscribe
 from mavdq.service.link_watch import LinkWatch
 from mavdq.service.loop import ControlLoop, LoopStats, SetpointSink
+from mavdq.service.rate_watch import RateWatch
 from mavdq.service.state import StateAssembler
 
 
@@ -56,6 +57,7 @@ class MavlinkBackend:
         self.tilt_compensation_by_controller = True
         self._profile: AutopilotProfile | None = None
         self._watch: LinkWatch | None = None
+        self._rates: RateWatch | None = None
         self._silence_mark: tuple[float, int] | None = None
 
     @property
@@ -126,25 +128,46 @@ class MavlinkBackend:
             ask_after_s=HEARTBEAT_LATE * beat,
         )
 
+        rates = self._rates = RateWatch(
+            self.profile.commands(endpoint),
+            (target.system, target.component),
+            rate_hz=self.config.loop_rate_hz,
+            settings=self.config.link.streams,
+            telemetry_timeout_s=self.config.failsafe.telemetry_timeout_s,
+            commanding=lambda: loop.commanding,
+            warn=events.status,
+        )
+
         def watch_mode(msg: Message | _ModeOf, _t: float) -> None:
-            current = endpoint.target
-            if current is None or msg.get_srcSystem() != current.system:
-                return
             if not self.profile.is_offboard_mode(msg):
                 events.taken_over(self.profile.decode_mode(msg))
+
+        def watch_heartbeat(msg: Message, t: float) -> None:
+            """Only the autopilot's own HEARTBEAT shows its mode: a ground station's or a
+            companion's (MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID: no mode at all), even under
+            the vehicle's system id, is no takeover."""
+            if endpoint.is_target_heartbeat(msg):
+                watch_mode(msg, t)
 
         def watch_current_mode(msg: Message, t: float) -> None:
             """CURRENT_MODE (development.xml) carries HEARTBEAT's custom_mode word: PX4
             sends it on every change, so a takeover shows at once, not at the next
             1 Hz HEARTBEAT."""
-            watch_mode(_ModeOf(msg), t)
+            if endpoint.from_target(msg):
+                watch_mode(_ModeOf(msg), t)
 
         subscriptions = [
             *watch.subscribe(endpoint),  # first: a reboot stops the loop before it sees one
             endpoint.subscribe("ATTITUDE", loop.on_attitude),
             endpoint.subscribe("LOCAL_POSITION_NED", loop.on_local_position),
-            endpoint.subscribe("HEARTBEAT", watch_mode),
+            # PX4 counts its estimator's resets there, where it streams ODOMETRY
+            endpoint.subscribe(
+                "ODOMETRY",
+                lambda msg, _t: loop.state.on_odometry_reset_counter(msg, msg.reset_counter),
+            ),
+            endpoint.subscribe("HEARTBEAT", watch_heartbeat),
             endpoint.subscribe("CURRENT_MODE", watch_current_mode),
+            endpoint.subscribe(ALL_MESSAGES, rates.on_message),
         ]
         return [subscription.cancel for subscription in subscriptions]
 
@@ -196,26 +219,31 @@ class MavlinkBackend:
         await self.profile.arm(self.endpoint)
 
     def watch_link(self, watching: bool) -> None:
-        if self._watch is None:
-            return
-        if watching:
-            self._watch.start()
-        else:
-            self._watch.stop()
+        """The link watch and the stream-rate watch, from arming to the end."""
+        for watch in (self._watch, self._rates):
+            if watch is None:
+                continue
+            if watching:
+                watch.start()
+            else:
+                watch.stop()
 
     async def land(self) -> None:
+        if self._rates is not None:
+            await self._rates.close()  # no stream request may follow the land command
         await self.profile.land(self.endpoint)
 
     async def disarmed_within(self, seconds: float) -> bool:
-        target = self.endpoint.require_target()
-        hb = self.endpoint.target_heartbeat
+        endpoint = self.endpoint
+        endpoint.require_target()
+        hb = endpoint.target_heartbeat
         if hb is not None and not is_armed(hb[0]):
             return True
         try:
-            await self.endpoint.wait_message(
+            await endpoint.wait_message(
                 "HEARTBEAT",
                 seconds,
-                lambda m: m.get_srcSystem() == target.system and not is_armed(m),
+                lambda m: endpoint.is_target_heartbeat(m) and not is_armed(m),
             )
         except TimeoutError:
             return False
@@ -265,6 +293,7 @@ class MavlinkBackend:
             "seq_duplicates": stats.seq_duplicates,
             "unsigned_rejected": stats.unsigned_rejected,
             "bad_signatures": stats.bad_signatures,
+            **(self._rates.summary() if self._rates is not None else {}),
         }
         watch = self._watch.summary() if self._watch is not None else {}
         return {"link": link, "link_watch": watch}

@@ -284,4 +284,3 @@ class MavsdkBackend:
                 "loop_latency_ms_p99": percentile_ms(loop.stats.latency_ns, 99),
             },
         }
-

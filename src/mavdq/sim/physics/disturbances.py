@@ -2,7 +2,8 @@
 
 - ``wind``: a constant force (N, NED).
 - ``gust``: a 1-cosine force pulse, ``F_peak (1 − cos(2π (t − t0)/T)) / 2`` for
-  ``t0 ≤ t ≤ t0 + T`` (the discrete gust shape of MIL-F-8785C §3.7.3).
+  ``t0 ≤ t ≤ t0 + T`` (the discrete gust shape of MIL-F-8785C §3.7.3); ``t0`` is the
+  gust's ``start_s`` after its time base (the first arming, unless it says ``boot``).
 - ``turbulence``: a Dryden-style wind *velocity* (m/s, NED) that acts through
   the airframe's linear drag. MIL-F-8785C gives per-axis spectra
   ``Φ(Ω) = σ² (2L/π) / (1 + (LΩ)²)`` for the longitudinal component (a first-order
@@ -34,6 +35,7 @@ class Disturbances:
         "_b",
         "_block",
         "_gust",
+        "_gust_t0",
         "_index",
         "_rng",
         "_turb",
@@ -45,6 +47,9 @@ class Disturbances:
         self._rng = rng
         self._wind = scenario.wind.force_ned_n
         self._gust = scenario.gust
+        g = scenario.gust
+        self._gust_t0 = g.start_s if g is not None and g.time_base == "boot" else math.inf
+        """absolute start of the gust: known at the first arming for an ``armed`` time base"""
         turb = scenario.turbulence
         if turb is None:
             self._a = (0.0, 0.0, 0.0)
@@ -65,12 +70,19 @@ class Disturbances:
     def turbulence_velocity_ned(self) -> tuple[float, float, float]:
         return (self._turb[0], self._turb[1], self._turb[2])
 
+    def armed_at(self, t: float) -> None:
+        """The first arming, at plant time ``t``: events timed from it are placed now."""
+        g = self._gust
+        if g is not None and g.time_base == "armed" and math.isinf(self._gust_t0):
+            self._gust_t0 = t + g.start_s
+
     def force_at(self, t: float) -> tuple[float, float, float]:
         """Wind plus gust force (N, NED) at time ``t``."""
         fn, fe, fd = self._wind
         g = self._gust
-        if g is not None and g.start_s <= t <= g.start_s + g.duration_s:
-            k = 0.5 * (1.0 - math.cos(2.0 * math.pi * (t - g.start_s) / g.duration_s))
+        t0 = self._gust_t0
+        if g is not None and t0 <= t <= t0 + g.duration_s:
+            k = 0.5 * (1.0 - math.cos(2.0 * math.pi * (t - t0) / g.duration_s))
             pn, pe, pd = g.peak_force_ned_n
             fn, fe, fd = fn + k * pn, fe + k * pe, fd + k * pd
         return (fn, fe, fd)

@@ -146,10 +146,20 @@ class Wind(_Schema):
     force_ned_n: Vec3 = (0.0, 0.0, 0.0)
 
 
+TimeBase = Literal["armed", "boot"]
+"""What a scenario event's time counts from: the first arming (so an event lands in the
+mission whatever the preflight took) or the mock's boot."""
+
+
 class Gust(_Schema):
-    """1-cosine gust: ``F(t) = F_peak (1 - cos(2π (t - start) / duration)) / 2``."""
+    """1-cosine gust: ``F(t) = F_peak (1 - cos(2π (t - start) / duration)) / 2``.
+
+    ``start_s`` counts from ``time_base``: by default the first arming, since the
+    preflight before it takes as long as the link makes it take.
+    """
 
     start_s: NonNegativeFloat
+    time_base: TimeBase = "armed"
     duration_s: PositiveFloat
     peak_force_ned_n: Vec3
 
@@ -182,6 +192,47 @@ class Sensors(_Schema):
     rate_bias_rad_s: Vec3 = (0.0, 0.0, 0.0)
 
 
+class ScheduledReset(_Schema):
+    """One estimator position reset at a known time (seconds after the first arming)."""
+
+    at_s: NonNegativeFloat
+    step_m: Vec3 = Field(description="the jump of the position estimate, NED metres")
+
+
+class Estimator(_Schema):
+    """A navigation estimate as PX4's SIH/EKF shows an offboard client (DESIGN §7).
+
+    Horizontal position wanders from the truth and the velocity error is independent of
+    it, both Gauss-Markov processes (RMS per axis and correlation time; the wander
+    smoothed by a further lag), so the position is *not* the integral of the velocity.
+    Resets jump the position estimate: at random (mean interval, uniform step length in
+    a random horizontal direction) and at ``scheduled`` times. A reset is a step of the
+    estimate, not of the vehicle.
+    """
+
+    position_wander_m: NonNegativeFloat = 0.0
+    position_wander_tau_s: PositiveFloat = 20.0
+    position_wander_smoothing_s: NonNegativeFloat = Field(
+        default=2.0,
+        description="the wander passes a first-order lag this long: an EKF's position is "
+        "smooth between its fixes, a bare Gauss-Markov process is not",
+    )
+    velocity_error_m_s: NonNegativeFloat = 0.0
+    velocity_error_tau_s: PositiveFloat = 3.0
+    reset_interval_s: NonNegativeFloat = Field(
+        default=0.0, description="mean time between random resets (0: none)"
+    )
+    reset_step_m: tuple[NonNegativeFloat, NonNegativeFloat] = (0.2, 0.5)
+    scheduled: tuple[ScheduledReset, ...] = ()
+
+    @model_validator(mode="after")
+    def _step_range(self) -> Estimator:
+        low, high = self.reset_step_m
+        if low > high:
+            raise ValueError("reset_step_m: expected [min, max] with min <= max")
+        return self
+
+
 class Telemetry(_Schema):
     """Link effects the MAVLink face applies to what it streams (:mod:`mavdq.sim.autopilot.link`).
 
@@ -206,6 +257,7 @@ class Scenario(_Schema):
     cg_offset_m: Vec3 = (0.0, 0.0, 0.0)
     motor_efficiency: tuple[Fraction, Fraction, Fraction, Fraction] = (1.0, 1.0, 1.0, 1.0)
     sensors: Sensors = Sensors()
+    estimator: Estimator | None = None
     telemetry: Telemetry = Telemetry()
 
 

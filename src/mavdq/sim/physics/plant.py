@@ -38,6 +38,7 @@ from mavdq.sim.physics.allocation import (
 )
 from mavdq.sim.physics.attitude_control import AttitudeController
 from mavdq.sim.physics.disturbances import Disturbances
+from mavdq.sim.physics.estimator import EstimatorErrors
 from mavdq.sim.physics.kernel_select import (
     ATTITUDE_MODE,
     RATE_MODE,
@@ -86,7 +87,9 @@ class Plant:
         self.physics_dt = pc.physics_dt
         self._decimation = pc.rate_loop_decimation
         self.rate_loop_dt = self.physics_dt * self._decimation
-        dist_seq, sensor_seq, telemetry_seq = np.random.SeedSequence(seed).spawn(3)
+        # spawn(4)'s first three children are spawn(3)'s: the estimator's stream was added
+        # without changing any other stream of a seed.
+        dist_seq, sensor_seq, telemetry_seq, estimator_seq = np.random.SeedSequence(seed).spawn(4)
         self.telemetry_rng = np.random.default_rng(telemetry_seq)
         """Random stream reserved for the MAVLink face (telemetry gaps), seeded with the plant."""
 
@@ -103,6 +106,12 @@ class Plant:
         self._boost_enabled = bool(pc.angle_boost.enabled)
         self._dist = Disturbances(sc, self.physics_dt, np.random.default_rng(dist_seq))
         self._sensors = SensorModel(sc.sensors, np.random.default_rng(sensor_seq))
+        self.estimator = (
+            None
+            if sc.estimator is None
+            else EstimatorErrors(sc.estimator, np.random.default_rng(estimator_seq))
+        )
+        """The navigation estimate's own errors (scenario ``estimator``), or None."""
         self._sp_delay = pc.inner_loop.setpoint_delay_s
         self._torque_delay = pc.inner_loop.torque_input_delay_s
         # (τx, τy, τz, T) -> normalised (roll, pitch, yaw, collective), nominal airframe:
@@ -154,6 +163,14 @@ class Plant:
         if armed != self._armed:
             self._rate_ctrl.reset(self._rates())
         self._armed = bool(armed)  # (the compiled kernel takes exactly a bool)
+        if armed:
+            self._first_armed()
+
+    def _first_armed(self) -> None:
+        """Scenario events timed from the first arming are placed now (later ones: no-op)."""
+        self._dist.armed_at(self.t)
+        if self.estimator is not None:
+            self.estimator.armed_at(self.t)
 
     @property
     def armed(self) -> bool:
@@ -222,6 +239,7 @@ class Plant:
         self._active: _Payload = (0.0, 0.0, 0.0, hover)
         if thrust_for_hover:
             self._armed = True
+            self._first_armed()
             self._cmd, _ = self._alloc.allocate(0.0, 0.0, 0.0, hover)
         else:
             self._cmd = _ZERO4
@@ -270,20 +288,30 @@ class Plant:
         )
 
     def measured_state(self) -> PlantState:
-        """The true state through the scenario's sensor noise and bias."""
+        """The true state through the scenario's sensor noise and bias (and the
+        estimator's errors, when the scenario has them)."""
         sensors = self._sensors
         if sensors.silent:
-            return self.true_state()
-        a0, a1, a2 = a = self._accel
-        return sensors.measure_body(
-            self.t,
-            self._body,
-            a,
-            self._specific_force(a0, a1, a2),
-            self._cmd,
-            self._motors,
-            self._landed,
-            self._armed,
+            state = self.true_state()
+        else:
+            a0, a1, a2 = a = self._accel
+            state = sensors.measure_body(
+                self.t,
+                self._body,
+                a,
+                self._specific_force(a0, a1, a2),
+                self._cmd,
+                self._motors,
+                self._landed,
+                self._armed,
+            )
+        if self.estimator is None:
+            return state
+        (dn, de, dd), (dvn, dve, dvd) = self.estimator.at(self.t)
+        (n, e, d), (vn, ve, vd) = state.position_ned, state.velocity_ned
+        return state._replace(
+            position_ned=(n + dn, e + de, d + dd),
+            velocity_ned=(vn + dvn, ve + dve, vd + dvd),
         )
 
     def measured_kinematics(self) -> Kinematics:
@@ -295,9 +323,17 @@ class Plant:
         s = self._body
         sensors = self._sensors
         if not sensors.silent:
-            return sensors.measure_kinematics(s)
-        q = (s[6], s[7], s[8], s[9])
-        return ((s[0], s[1], s[2]), (s[3], s[4], s[5]), q, (s[10], s[11], s[12]), quat_to_euler(q))
+            measured = sensors.measure_kinematics(s)
+        else:
+            q = (s[6], s[7], s[8], s[9])
+            measured = (
+                (s[0], s[1], s[2]), (s[3], s[4], s[5]), q, (s[10], s[11], s[12]), quat_to_euler(q)
+            )  # fmt: skip
+        if self.estimator is None:
+            return measured
+        (dn, de, dd), (dvn, dve, dvd) = self.estimator.at(self.t)
+        (n, e, d), (vn, ve, vd), q, rates, euler = measured
+        return ((n + dn, e + de, d + dd), (vn + dvn, ve + dve, vd + dvd), q, rates, euler)
 
     @property
     def landed(self) -> bool:

@@ -1,0 +1,175 @@
+"""The estimate guard on recorded-like LOCAL_POSITION_NED sequences: resets are taken out,
+noise is never a reset, and a velocity that disagrees with its position is made to agree."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mavdq.config import load_controller_config
+from mavdq.config.schema import EstimateSettings
+from mavdq.service.estimate import EstimateConditioner, Values
+from mavdq.service.state import StateAssembler
+
+X650 = Path(__file__).resolve().parents[2] / "configs" / "x650.yaml"
+RATE_HZ = 50.0
+DT_MS = int(1000 / RATE_HZ)
+
+
+@pytest.fixture
+def settings() -> EstimateSettings:
+    return load_controller_config(X650).estimate
+
+
+def hover_track(
+    seconds: float, *, noise_m: float = 0.005, seed: int = 0
+) -> tuple[list[int], np.ndarray]:
+    """A hover's slow sway (±5 cm, 0.2 Hz) sampled at 50 Hz: true positions and velocities,
+    with white position noise and half as much velocity noise, as SITL's estimate shows."""
+    rng = np.random.default_rng(seed)
+    n = int(seconds * RATE_HZ)
+    t = np.arange(n) / RATE_HZ
+    w = 2 * math.pi * 0.2
+    pos = np.stack([0.05 * np.sin(w * t), 0.03 * np.cos(w * t), -1.0 + 0 * t], axis=1)
+    vel = np.stack([0.05 * w * np.cos(w * t), -0.03 * w * np.sin(w * t), 0 * t], axis=1)
+    pos = pos + noise_m * rng.standard_normal(pos.shape)
+    vel = vel + 0.5 * noise_m * rng.standard_normal(vel.shape)
+    times = [1000 + k * DT_MS for k in range(n)]
+    return times, np.concatenate([pos, vel], axis=1)
+
+
+def run(cond: EstimateConditioner, times: list[int], samples: np.ndarray) -> np.ndarray:
+    out = []
+    for t, row in zip(times, samples, strict=True):
+        values: Values = tuple(float(v) for v in row)  # type: ignore[assignment]
+        out.append(cond.condition(t, values))
+    return np.array(out)
+
+
+def test_a_half_metre_reset_is_taken_out_and_the_position_stays_continuous(
+    settings: EstimateSettings,
+) -> None:
+    times, samples = hover_track(20.0)
+    k = int(12.0 * RATE_HZ)
+    samples[k:, 0] += 0.5  # the EKF snapped 0.5 m north at 12 s
+    samples[k:, 1] -= 0.2
+    cond = EstimateConditioner(settings)
+    used = run(cond, times, samples)
+    assert len(cond.resets) == 1
+    reset = cond.resets[0]
+    assert reset.time_boot_ms == times[k] and reset.source == "step"
+    assert reset.step_ned[0] == pytest.approx(0.5, abs=0.02)
+    assert reset.step_ned[1] == pytest.approx(-0.2, abs=0.02)
+    jumps = np.abs(np.diff(used[:, :3], axis=0))
+    assert jumps.max() < 0.03  # the sway and the noise, nothing of the step
+    truth_after = samples[k:, :2] - (0.5, -0.2)
+    assert np.abs(used[k:, :2] - truth_after).max() < 0.02
+
+
+def test_without_the_guard_the_same_step_reaches_the_controller(
+    settings: EstimateSettings,
+) -> None:
+    """The test above can fail: with the gate out of reach, nothing is taken out."""
+    times, samples = hover_track(20.0)
+    samples[600:, 0] += 0.5
+    cond = EstimateConditioner(settings.model_copy(update={"reset_min_step_m": 100.0}))
+    used = run(cond, times, samples)
+    assert cond.resets == []
+    assert np.abs(np.diff(used[:, 0])).max() > 0.45
+
+
+@pytest.mark.parametrize("noise_m", [0.005, 0.05])
+def test_sensor_noise_is_never_a_reset(settings: EstimateSettings, noise_m: float) -> None:
+    """0.05 m is the mock's `noisy` scenario: the innovation's σ is learnt, not assumed."""
+    times, samples = hover_track(120.0, noise_m=noise_m, seed=3)
+    cond = EstimateConditioner(settings)
+    run(cond, times, samples)
+    assert cond.resets == []
+
+
+def test_a_one_sample_spike_cancels_itself(settings: EstimateSettings) -> None:
+    times, samples = hover_track(10.0)
+    samples[300, 1] += 0.8
+    cond = EstimateConditioner(settings)
+    used = run(cond, times, samples)
+    assert len(cond.resets) == 2
+    assert sum(r.step_ned[1] for r in cond.resets) == pytest.approx(0.0, abs=0.03)
+    assert abs(cond.offset[1]) < 0.03
+    assert np.abs(np.diff(used[:, 1])).max() < 0.03
+
+
+def test_a_reported_reset_is_taken_whatever_its_size(settings: EstimateSettings) -> None:
+    """ODOMETRY.reset_counter: a 4 cm step, well inside the gate, is still a reset."""
+    times, samples = hover_track(10.0)
+    samples[400:, 0] += 0.04
+    cond = EstimateConditioner(settings)
+    for i, (t, row) in enumerate(zip(times, samples, strict=True)):
+        if i == 400:
+            cond.expect_reset()
+        cond.condition(t, tuple(float(v) for v in row))  # type: ignore[arg-type]
+    assert [r.source for r in cond.resets] == ["counter"]
+    assert cond.resets[0].step_ned[0] == pytest.approx(0.04, abs=0.01)
+
+
+def test_no_reset_is_inferred_across_a_telemetry_gap(settings: EstimateSettings) -> None:
+    times, samples = hover_track(10.0)
+    gap = settings.max_gap_s + 0.2
+    times = [t + (int(gap * 1000) if i >= 300 else 0) for i, t in enumerate(times)]
+    samples[300:, 0] += 0.5  # the vehicle may well have moved in a 0.7 s gap
+    cond = EstimateConditioner(settings)
+    run(cond, times, samples)
+    assert cond.resets == []
+
+
+def test_a_velocity_that_disagrees_with_its_position_is_corrected(
+    settings: EstimateSettings,
+) -> None:
+    """PX4 SIH: y drifting 0.12 m/s away from the integral of vy (3 m in 25 s)."""
+    times, samples = hover_track(25.0)
+    t = (np.array(times) - times[0]) / 1000.0
+    samples[:, 1] += 0.12 * t
+    cond = EstimateConditioner(settings)
+    used = run(cond, times, samples)
+    last_5s = slice(-int(5 * RATE_HZ), None)
+    assert used[last_5s, 4].mean() - samples[last_5s, 4].mean() == pytest.approx(0.12, abs=0.01)
+    assert cond.resets == []  # a drift is not a reset
+
+
+def test_a_consistent_estimate_is_left_alone(settings: EstimateSettings) -> None:
+    times, samples = hover_track(30.0)
+    cond = EstimateConditioner(settings)
+    used = run(cond, times, samples)
+    correction = used[:, 3:] - samples[:, 3:]
+    assert np.sqrt(np.mean(correction**2)) < 0.005  # m/s: the noise the observer passes
+    assert np.abs(correction).max() < 0.02
+    assert np.abs(used[:, :3] - samples[:, :3]).max() == 0.0
+
+
+class _Position:
+    def __init__(self, time_boot_ms: int, values: Values) -> None:
+        self.time_boot_ms = time_boot_ms
+        self.x, self.y, self.z, self.vx, self.vy, self.vz = values
+
+    def get_srcSystem(self) -> int:
+        return 1
+
+    def get_srcComponent(self) -> int:
+        return 1
+
+
+def test_the_assembler_still_refuses_a_duplicate_of_a_corrected_sample(
+    settings: EstimateSettings,
+) -> None:
+    """Duplicates are recognised by the values as reported, not as corrected."""
+    state = StateAssembler(1, estimate=settings)
+    drifting = [(1000 + 20 * k, (0.0, 0.01 * k, -1.0, 0.0, 0.0, 0.0)) for k in range(100)]
+    for t, values in drifting:
+        assert state.on_local_position(_Position(t, values), 0.0)
+    t, values = drifting[-1]
+    assert not state.on_local_position(_Position(t, values), 0.0)
+    assert state.rejections["duplicate"] == 1
+    counts = state.counts()["estimate"]
+    assert isinstance(counts, dict) and counts["resets"] == 0
