@@ -363,3 +363,169 @@ def analyse(config: ControllerConfig) -> dict[ChannelName, ChannelAnalysis]:
         )
         for ch in CHANNELS
     }
+
+
+# ----------------------------------------------------------------- extended (x, y)
+
+
+def horizontal_loop(
+    model: ChannelModel,
+    K: np.ndarray,
+    f: float,
+    f_o: float | None,
+    delay: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(A, E, C)`` of one horizontal channel's whole loop, regulating to a still reference
+    at yaw 0: state ``[e; z; z_o; d]`` (errors, the channel's compensator, the
+    translational compensator when ``f_o`` is given, the Padé delay before the plant),
+    ``E`` the input of an acceleration-level disturbance (``ξ'' = … + d``), ``C`` picks
+    ``e_1``.
+
+    The translational compensator (:mod:`mavdq.control.extended`) reads ``w = [ξ, a]`` =
+    ``[e_1, b1 e_3]`` here and shifts the attitude reference by ``θ_R = a_R/b1``:
+    ``ê = e − [0, 0, θ_R, θ_R']``, ``u = −K ê + u_R``.
+    """
+    n = model.order
+    if n != 4:
+        raise ValueError(f"channel {model.name}: the translational loop is for x and y")
+    a, b = model.A(), model.B()
+    b1 = model.b[0]
+    k = np.asarray(K, dtype=float).reshape(1, -1)
+    inner = compensator_realisation(model, f)
+    sel1 = np.zeros((1, n))
+    sel1[0, 0] = 1.0
+    # u = U_e e + U_z z + U_o z_o (no delay yet)
+    u_e = -k + inner.D[0, 0] * sel1
+    u_z = inner.C
+    n_o = 0 if f_o is None else 2
+    u_o = np.zeros((1, n_o))
+    a_o = np.zeros((n_o, n_o))
+    b_oe = np.zeros((n_o, n))
+    if f_o is not None:
+        outer = compensator_realisation(ChannelModel("x", (model.a[0], model.a[1]), (1.0,)), f_o)
+        m_w = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, b1, 0.0]])  # w = [ξ, a]
+        m_wdot = np.array([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, b1]])  # w' (e3' = e4)
+        # θ_R = (C_o z_o + D_o w)/b1, θ_R' = (C_o (A_o z_o + B_o w) + D_o w')/b1
+        th_z = outer.C / b1
+        th_e = outer.D @ m_w / b1
+        thd_z = outer.C @ outer.A / b1
+        thd_e = (outer.C @ outer.B @ m_w + outer.D @ m_wdot) / b1
+        k3, k4 = k[0, 2], k[0, 3]
+        # −K ê = −K e + k3 θ_R + k4 θ_R'
+        u_e = u_e + k3 * th_e + k4 * thd_e
+        u_o = k3 * th_z + k4 * thd_z
+        a_o = outer.A
+        b_oe = outer.B @ m_w
+    if delay > 0.0:
+        ad, bd, cd, dd = _pade_delay(delay)
+    else:
+        ad, bd, cd, dd = (np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1)))
+    nd = ad.shape[0]
+    u_all = np.hstack([u_e, u_z, u_o, np.zeros((1, nd))])  # u from the whole state
+    size = n + n + n_o + nd
+    A = np.zeros((size, size))
+    rows_e, rows_z = slice(0, n), slice(n, 2 * n)
+    rows_o, rows_d = slice(2 * n, 2 * n + n_o), slice(2 * n + n_o, size)
+    # plant: e' = A e + B (C_d x_d + D_d u)
+    A[rows_e] += b @ (dd * u_all)
+    A[rows_e, rows_e] += a
+    A[rows_e, rows_d] += b @ cd
+    # the channel's compensator reads e_1 and the command it sent
+    A[rows_z] += inner.B[:, 1:] @ u_all
+    A[rows_z, rows_e] += inner.B[:, :1] @ sel1
+    A[rows_z, rows_z] += inner.A
+    # the translational compensator reads ξ and a
+    A[rows_o, rows_e] += b_oe
+    A[rows_o, rows_o] += a_o
+    # the delay's own states
+    A[rows_d] += bd @ u_all
+    A[rows_d, rows_d] += ad
+    E = np.zeros((size, 1))
+    E[1, 0] = 1.0  # ξ'' = … + d
+    C = np.zeros((1, size))
+    C[0, 0] = 1.0
+    return A, E, C
+
+
+@dataclass(frozen=True)
+class HorizontalAnalysis:
+    """One horizontal channel flown by ``paper`` and by ``extended``, side by side."""
+
+    channel: ChannelName
+    f_o: float
+    slowest_pole: tuple[complex, complex]
+    """(paper, extended): the closed loop's slowest pole"""
+    dc_gain: tuple[float, float]
+    """(paper, extended): steady ``e_1`` per m/s² of acceleration disturbance"""
+    gamma_acc: tuple[float, float]
+    """(paper, extended): ``∫|h|`` from that disturbance to ``e_1`` (m per m/s²·s)"""
+    step_peak: tuple[float, float]
+    """(paper, extended): largest ``|e_1|`` after a unit step of it (m per m/s²): the
+    excursion a sudden steady wind causes"""
+    delay_margin_s: tuple[float, float]
+
+    def to_json(self) -> dict[str, object]:
+        return {
+            "f_o": self.f_o,
+            "slowest_pole": [[p.real, p.imag] for p in self.slowest_pole],
+            "dc_gain_m_per_m_s2": list(self.dc_gain),
+            "gamma_acc": list(self.gamma_acc),
+            "step_peak_m_per_m_s2": list(self.step_peak),
+            "delay_margin_s": list(self.delay_margin_s),
+        }
+
+
+def _loop_delay_margin(
+    model: ChannelModel, K: np.ndarray, f: float, f_o: float | None, limit: float = 1.0
+) -> float:
+    def stable(delay: float) -> bool:
+        A, _, _ = horizontal_loop(model, K, f, f_o, delay)
+        return bool(np.linalg.eigvals(A).real.max() < 0.0)
+
+    if not stable(0.0):
+        return 0.0
+    if stable(limit):
+        return limit
+    low, high = 0.0, limit
+    while high - low > 1e-3:
+        mid = 0.5 * (low + high)
+        low, high = (mid, high) if stable(mid) else (low, mid)
+    return low
+
+
+def analyse_horizontal(config: ControllerConfig) -> dict[ChannelName, HorizontalAnalysis]:
+    """``paper`` against ``extended`` on x and y (the config's ``extended:`` section)."""
+    if config.extended is None:
+        raise ValueError(f"config {config.name}: no `extended:` section to analyse")
+    f_o = config.extended.f_o
+    models = channel_models(config)
+    results: dict[ChannelName, HorizontalAnalysis] = {}
+    for ch in ("x", "y"):
+        model = models[ch]
+        gains = getattr(config.channels, ch)
+        K = np.asarray(gains.K, dtype=float)
+        slowest, dc, gamma, peak, margin = [], [], [], [], []
+        for outer in (None, f_o):
+            A, E, C = horizontal_loop(model, K, gains.f, outer)
+            poles = np.linalg.eigvals(A)
+            slowest.append(complex(poles[np.argmin(np.abs(poles.real))]))
+            dc.append(float((C @ np.linalg.solve(-A, E)).item()))
+            l1, _ = _impulse_l1(A, E, C, points_per_scale=200.0, decay=30.0)
+            gamma.append(float(l1[0]))
+            # step response y(t) = C A⁻¹ (e^{At} − I) E, from the impulse's exact samples
+            _, states = _free_response(
+                A, E[:, 0], _time_segments(poles, points_per_scale=200.0, decay=30.0)
+            )
+            c_ainv = np.linalg.solve(A.T, C.T).T
+            peak.append(float(np.abs((states - E[:, 0]) @ c_ainv.T).max()))
+            margin.append(_loop_delay_margin(model, K, gains.f, outer))
+        results[ch] = HorizontalAnalysis(
+            channel=ch,
+            f_o=f_o,
+            slowest_pole=(slowest[0], slowest[1]),
+            dc_gain=(dc[0], dc[1]),
+            gamma_acc=(gamma[0], gamma[1]),
+            step_peak=(peak[0], peak[1]),
+            delay_margin_s=(margin[0], margin[1]),
+        )
+    return results

@@ -12,6 +12,7 @@ from scipy.signal import StateSpace, impulse
 from mavdq.analysis import (
     analyse,
     analyse_channel,
+    analyse_horizontal,
     closed_loop_matrix,
     discrete_closed_loop,
     disturbance_to_error_system,
@@ -174,3 +175,32 @@ def test_delay_margin_shrinks_as_f_grows(x650) -> None:
     K = np.asarray(x650.channels.z.K)
     margins = [delay_margin(model, K, f) for f in (2.0, 4.0, 8.0)]
     assert margins[0] > margins[1] > margins[2]
+
+
+# --- extended: x and y under an acceleration-level disturbance -------------------------
+
+
+def test_the_paper_leaves_k3_over_k1_b1_per_unit_of_acceleration_and_extended_none(
+    x650,
+) -> None:
+    """DESIGN §3's steady offset e_x1 = k3·d/(k1·b1), from the closed loop itself; the
+    translational compensator takes it to zero without costing any delay margin."""
+    config = x650
+    k1, _, k3, _ = config.channels.x.K
+    b1 = config.channels.x.model.b1
+    for res in analyse_horizontal(config).values():
+        paper, extended = res.dc_gain
+        assert paper == pytest.approx(k3 / (k1 * b1), rel=1e-9)
+        assert abs(extended) < 1e-9
+        assert res.step_peak[1] < 0.6 * res.step_peak[0]
+        assert res.delay_margin_s[1] >= res.delay_margin_s[0] - 1e-3
+        assert res.delay_margin_s[1] >= 0.16  # 4x the rate loop's 40 ms (DESIGN §7)
+        # separation: the closed loop keeps the nominal poles (plus -f_o's)
+        assert res.slowest_pole[1].real == pytest.approx(-1.2, abs=0.01)
+
+
+def test_analyze_prints_and_writes_the_extended_comparison(capsys) -> None:
+    assert main(["analyze", "x650", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert set(data["extended"]) == {"x", "y"}
+    assert data["extended"]["x"]["dc_gain_m_per_m_s2"][0] > 0.5

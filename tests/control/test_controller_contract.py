@@ -26,7 +26,15 @@ REF = Reference(position=(0.0, 0.0, -1.2), yaw=0.2)
 @pytest.mark.parametrize("config_name", ["x650", "paper"])
 def test_controller_contract(name: str, config_name: str, request) -> None:
     config = request.getfixturevalue(config_name)
-    controller = make_controller(name, config)
+    try:
+        controller = make_controller(name, config)
+    except UserError as refusal:
+        # A controller may refuse a config it cannot fly (another input level, a section of
+        # its own missing), in one line naming the config; every controller flies the
+        # rate-level x650 (DESIGN §2's MAVLink interface).
+        assert config.input != "rate", refusal
+        assert config.name in str(refusal) and "\n" not in str(refusal)
+        return
     assert controller.name == name
     assert controller.dt == pytest.approx(1.0 / config.loop_rate_hz)
     assert controller.input_level == config.input
@@ -67,9 +75,7 @@ def test_controller_contract(name: str, config_name: str, request) -> None:
 
 
 @pytest.mark.parametrize("name", sorted(CONTROLLERS))
-async def test_the_flight_log_records_every_controllers_status(
-    name: str, x650, tmp_path
-) -> None:
+async def test_the_flight_log_records_every_controllers_status(name: str, x650, tmp_path) -> None:
     """The recorder reads only the contract: one CSV row per tick, as wide as its header."""
     controller = make_controller(name, x650)
     controller.reset(STATE, REF)

@@ -1,4 +1,6 @@
-"""``mavdq analyze CONFIG [--json]``: the Section 4 analysis of a config, per channel."""
+"""``mavdq analyze CONFIG [--json]``: the Section 4 analysis of a config, per channel, and,
+where the config has an ``extended:`` section, x and y under an acceleration-level
+disturbance with and without the translational compensator."""
 
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ from typing import TYPE_CHECKING
 from mavdq.cli.common import table_console
 
 if TYPE_CHECKING:
-    from mavdq.analysis import ChannelAnalysis
+    from mavdq.analysis import ChannelAnalysis, HorizontalAnalysis
     from mavdq.cli.common import Subparsers
     from mavdq.model.channel_model import ChannelName
 
@@ -75,17 +77,53 @@ def _print_table(
             console.print(f"[yellow]warning[/yellow]: {ch}: {warning}")
 
 
+def _print_horizontal(results: dict[ChannelName, HorizontalAnalysis]) -> None:
+    from rich.table import Table
+
+    console = table_console()
+    first = next(iter(results.values()))
+    table = Table(
+        title=f"x, y under an acceleration-level disturbance d (wind, a bias): paper | "
+        f"extended (f_o = {first.f_o:g} rad/s)"
+    )
+    for column in (
+        "channel",
+        "steady e_1 per d",
+        "peak e_1, step of d",
+        "∫|e_1|, impulse of d",
+        "slowest pole (rad/s)",
+        "delay margin",
+    ):
+        table.add_column(column, justify="left" if column == "channel" else "right")
+    for ch, res in results.items():
+        table.add_row(
+            ch,
+            " | ".join(f"{v:.3g} m/(m/s²)" if abs(v) > 1e-9 else "0" for v in res.dc_gain),
+            " | ".join(f"{v:.3g} m" for v in res.step_peak),
+            " | ".join(f"{v:.3g}" for v in res.gamma_acc),
+            " | ".join(_pole_text(p) for p in res.slowest_pole),
+            " | ".join(f"{1000 * v:.0f} ms" for v in res.delay_margin_s),
+        )
+    console.print(table)
+
+
 def run(args: argparse.Namespace) -> int:
     import json
 
-    from mavdq.analysis import analyse
+    from mavdq.analysis import analyse, analyse_horizontal
     from mavdq.config import load_controller_config
     from mavdq.config.loader import resolve_path
 
     config = load_controller_config(resolve_path(args.config))
     results = analyse(config)
+    horizontal = analyse_horizontal(config) if config.extended is not None else None
     if args.json:
-        print(json.dumps({"channels": {ch: res.to_json() for ch, res in results.items()}}))
+        out: dict[str, object] = {"channels": {ch: res.to_json() for ch, res in results.items()}}
+        if horizontal is not None:
+            out["extended"] = {ch: res.to_json() for ch, res in horizontal.items()}
+        print(json.dumps(out))
     else:
         _print_table(args.config, config.loop_rate_hz, results)
+        if horizontal is not None:
+            _print_horizontal(horizontal)
     return 0

@@ -66,6 +66,11 @@ class Controller(Protocol):
     """loop period the controller was discretised for, s"""
     log_columns: tuple[str, ...]
     """names of ``status().extra``: extra flight-log columns (empty for the paper's)"""
+    holds_on_ground: bool
+    """True: the service freezes it on the ground until lift-off, as well as on stale
+    telemetry (the paper's compensators see the ground contact as a disturbance); False:
+    only on stale telemetry (PX4's position controller integrates through its take-off,
+    bounded by its own anti-windup, and cannot lift a heavier vehicle without)"""
 
     def reset(self, state: VehicleState, reference: Reference) -> None:
         """Start from the current state without a transient (called when flying begins)."""

@@ -62,7 +62,7 @@ class ChannelController:
         real = compensator_realisation(model, f)
         ad, bd = zoh(real.A, real.B, dt)
         self._order = model.order
-        self._advance = _compensator_step(ad, bd)
+        self._advance = compensator_step(ad, bd)
         self._out_gain = float(real.C[0, -1])  # u_R = g (z_n - e_1), g = fⁿ/b
         self._ad_matrix, self._bd_matrix = ad, bd
         self._z: tuple[float, ...] = (0.0,) * model.order
@@ -129,7 +129,7 @@ class ChannelController:
 Step = Callable[[tuple[float, ...], float, float], tuple[float, ...]]
 
 
-def _compensator_step(ad: np.ndarray, bd: np.ndarray) -> Step:
+def compensator_step(ad: np.ndarray, bd: np.ndarray) -> Step:
     """``z_{k+1} = A_d z_k + B_d [e_1, u]ᵀ`` as straight-line float code for n = 2 and 4.
 
     A general loop costs several times more per tick than these unrolled forms.

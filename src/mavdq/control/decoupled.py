@@ -50,6 +50,7 @@ class DecoupledController:
     """
 
     log_columns: tuple[str, ...] = ()
+    holds_on_ground = True
 
     def __init__(
         self,

@@ -10,6 +10,8 @@ from __future__ import annotations
 CONTROLLER_NAMES: dict[str, str] = {
     "paper": "nominal feedback + robust compensator (Eqs. 5-10)",
     "nominal": "u_N alone (Eq. 6, u_R = 0)",
+    "extended": "paper + a translational compensator against wind and biases (docs/extended.md)",
+    "cascade": "PX4-style baseline: position P, velocity PID, attitude P (docs/cascade.md)",
 }
 """name -> what it flies, as ``--controller`` shows it"""
 

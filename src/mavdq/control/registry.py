@@ -8,7 +8,9 @@ from collections.abc import Callable
 
 from mavdq.config.schema import ControllerConfig
 from mavdq.control.base import Controller
+from mavdq.control.cascade import CascadeController
 from mavdq.control.decoupled import DecoupledController
+from mavdq.control.extended import ExtendedController
 from mavdq.control.names import CONTROLLER_NAMES
 from mavdq.errors import UserError
 
@@ -21,6 +23,11 @@ CONTROLLERS: dict[str, Factory] = {
     "nominal": lambda config, **kw: DecoupledController(
         config, name="nominal", compensate=False, **kw
     ),
+    # Eqs. 5-10 plus a compensator on the translational sub-chain (DESIGN §3): rejects
+    # what enters at the acceleration level (wind, an attitude bias).
+    "extended": lambda config, **kw: ExtendedController(config, name="extended", **kw),
+    # The baseline: PX4's position and attitude controllers above the rate loop.
+    "cascade": lambda config, **kw: CascadeController(config, name="cascade", **kw),
 }
 
 

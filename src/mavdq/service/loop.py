@@ -255,7 +255,11 @@ class ControlLoop:
     def ground_hold(self, hold: bool) -> None:
         self._ground_hold = hold
         if self.stale_since is None:
-            self.controller.set_frozen(hold)
+            self.controller.set_frozen(self._frozen_on_ground())
+
+    def _frozen_on_ground(self) -> bool:
+        """Whether the ground hold freezes this controller (its ``holds_on_ground``)."""
+        return self._ground_hold and self.controller.holds_on_ground
 
     def mission_time(self) -> float:
         return self._loop.time() - self.mission_start
@@ -289,7 +293,7 @@ class ControlLoop:
         else:
             if self.stale_since is not None:
                 self.stale_since = None
-                self.controller.set_frozen(self._ground_hold)
+                self.controller.set_frozen(self._frozen_on_ground())
             assert self.reference is not None
             phase, reference = self.reference(mission_t)
             try:

@@ -1,0 +1,155 @@
+"""Campaigns: the combinations, one flight's row, the files, the tables, and the same rows
+from the local process pool and from a Dask cluster.
+
+Flights are the short hover of tests/short_missions.py (7 s of mission) in lockstep;
+the pool and the cluster start processes, so those tests are ``realtime``.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from mavdq.campaign import files
+from mavdq.campaign.plan import CampaignPlan, FlightSpec, MissionInput
+from mavdq.campaign.pool import run_cluster, run_local
+from mavdq.campaign.run import COLUMNS, Row, failed_row, fly_one, report_row
+from mavdq.campaign.table import aggregate, render
+from mavdq.config import load_controller_config
+from mavdq.mission import load_mission
+from mavdq.mission.loader import mission_config_path
+from mavdq.service.flight import FlightPlan, SilentUi
+from mavdq.service.runner import LinkChoice, fly
+from short_missions import write_short_hover
+
+
+def _plan(tmp_path: Path, controllers: tuple[str, ...], scenarios: tuple[str, ...],
+          seeds: tuple[int, ...]) -> CampaignPlan:  # fmt: skip
+    path = write_short_hover(tmp_path)
+    mission = load_mission(path)
+    config_path = mission_config_path(path, mission)
+    entry = MissionInput(
+        mission.name, mission, str(path), load_controller_config(config_path), str(config_path)
+    )
+    return CampaignPlan((entry,), controllers, scenarios, seeds)
+
+
+def _same(a: list[Row], b: list[Row]) -> bool:
+    """Equal bit for bit (NaN equal to NaN: a figure no flight has)."""
+
+    def key(row: Row) -> list[object]:
+        return [
+            "nan" if isinstance(v, float) and math.isnan(v) else (type(v).__name__, v)
+            for v in (row[name] for name in COLUMNS)
+        ]
+
+    return [key(r) for r in a] == [key(r) for r in b]
+
+
+def test_the_plan_flies_every_combination_grouped_as_the_tables_read_them(
+    tmp_path: Path,
+) -> None:
+    plan = _plan(tmp_path, ("paper", "nominal"), ("calm", "wind"), (0, 1))
+    flights = plan.flights()
+    assert len(flights) == 8 == len(set(flights))
+    assert flights[:3] == [
+        FlightSpec("hover_short", "paper", "calm", 0),
+        FlightSpec("hover_short", "paper", "calm", 1),
+        FlightSpec("hover_short", "nominal", "calm", 0),
+    ]
+    assert plan.describe()["controllers"] == ["paper", "nominal"]
+
+
+def test_a_flight_row_is_what_fly_reports_and_repeats_bit_for_bit(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    plan = _plan(tmp_path / "mission", ("paper",), ("default",), (3,))
+    [spec] = plan.flights()
+    monkeypatch.chdir(tmp_path)
+    first, again = fly_one(plan, spec), fly_one(plan, spec)
+    assert _same([first], [again])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mission"]  # no tlog, no CSV
+    assert first["error"] == "" and first["ticks"] > 0
+    assert math.isfinite(float(first["axes_true.x.rms"]))
+    # ``mavdq fly`` of the same flight: the mock built from the files, logs on
+    entry = plan.mission(spec.mission)
+    flight = FlightPlan(
+        mission=entry.mission, mission_path=entry.mission_path, config=entry.config,
+        config_path=entry.config_path, log_dir=tmp_path / "fly", arm_allowed=True,
+        builtin_mock=True, controller=spec.controller,
+    )  # fmt: skip
+    link = LinkChoice(url=None, mock_scenario=spec.scenario, mock_seed=spec.seed)
+    assert _same([report_row(spec, fly(flight, link, SilentUi()).report)], [first])
+
+
+def test_the_files_give_back_the_rows_bit_for_bit(tmp_path: Path) -> None:
+    spec = FlightSpec("hover_short", "paper", "calm", 0)
+    report = {
+        "passed": True, "duration_s": 7.0, "failsafes": ["a, with a comma"],
+        "criteria_missed": [], "loop": {"ticks": 1300, "late_ticks": 1, "stale_ticks": 0},
+        "axes": {"x": {"rms": 0.1 / 3, "max_abs": 1e-17, "steady_max_abs": 2.0**-40}},
+        "axes_true": {"yaw": {"rms": 1.2345678901234567, "max_abs": 3.0, "steady_max_abs": 0.5}},
+    }  # fmt: skip
+    rows = [report_row(spec, report), failed_row(FlightSpec("m", "nominal", "wind", 1), "boom")]
+    campaign = files.Campaign(rows, {"controllers": ["paper"]}, {"wall_s": 1.5})
+    files.write(tmp_path, campaign)
+    assert files.is_campaign(tmp_path)
+    from_json = files.read(tmp_path)
+    assert _same(from_json.rows, rows) and from_json.run == {"wall_s": 1.5}
+    (tmp_path / files.JSON_NAME).unlink()
+    assert _same(files.read(tmp_path).rows, rows)  # the CSV alone
+
+
+def _row(controller: str, scenario: str, seed: int, x_rms: float) -> Row:
+    report = {
+        "passed": True, "duration_s": 7.0, "failsafes": [], "criteria_missed": [],
+        "loop": {"ticks": 1, "late_ticks": 0, "stale_ticks": 0},
+        "axes": {axis: {"rms": 1.0, "max_abs": 1.0, "steady_max_abs": 1.0}
+                 for axis in ("x", "y", "z", "yaw")},
+        "axes_true": {"x": {"rms": x_rms, "max_abs": x_rms, "steady_max_abs": 2 * x_rms},
+                      "y": {"rms": 0.01, "max_abs": 0.01, "steady_max_abs": 0.01}},
+    }  # fmt: skip
+    return report_row(FlightSpec("m", controller, scenario, seed), report)
+
+
+def test_the_table_takes_mean_and_p95_over_seeds_and_the_best_margin() -> None:
+    rows = [_row("paper", "calm", s, v) for s, v in enumerate((0.1, 0.2, 0.3))]
+    rows += [_row("nominal", "calm", s, v) for s, v in enumerate((0.4, 0.4, 0.4))]
+    [group] = aggregate(rows)
+    paper = group.stats["x", "paper", "rms"]
+    assert paper.mean == pytest.approx(0.2) and paper.count == 3
+    assert paper.p95 == pytest.approx(0.29)  # linear between the order statistics
+    assert group.margins["x", "rms"].best == "paper"
+    assert group.margins["x", "rms"].percent == pytest.approx(50.0)
+    assert ("y", "rms") not in group.margins  # a tie is nobody's margin
+    estimate = aggregate(rows, "axes")[0]
+    assert estimate.stats["x", "paper", "rms"].mean == 1.0 and not estimate.margins
+    from rich.console import Console
+
+    console = Console(record=True, width=160)
+    render([group], console)
+    text = console.export_text()
+    assert "against the truth (axes_true)" in text and "rms 50 %" in text
+
+
+@pytest.mark.realtime  # a process pool and a Dask cluster: processes and loopback sockets
+def test_the_local_pool_and_a_dask_cluster_give_the_same_rows(tmp_path: Path) -> None:
+    from distributed import LocalCluster
+
+    plan = _plan(tmp_path, ("paper", "nominal"), ("calm", "noisy"), (1,))
+    specs = plan.flights()
+    seen: list[int] = []
+    local = run_local(plan, specs, workers=2, on_row=lambda i, _row: seen.append(i))
+    assert sorted(seen) == list(range(len(specs)))
+    assert [(r["controller"], r["scenario"]) for r in local] == [
+        (s.controller, s.scenario) for s in specs
+    ]
+    assert all(r["error"] == "" for r in local)
+    with LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+        scheduler_port=0, dashboard_address=None,
+    ) as cluster:  # fmt: skip
+        remote = run_cluster(plan, specs, address=cluster.scheduler_address)
+    assert _same(local, remote)

@@ -1,0 +1,80 @@
+"""``mavdq compare`` and ``mavdq report`` at the command line: a tiny campaign flown and
+written, its tables printed again from the files, its figures drawn; bad input is one
+line and exit 2 before anything flies."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from mavdq.campaign import files
+from mavdq.cli import main
+from mavdq.control.registry import CONTROLLERS
+from short_missions import write_short_hover
+
+
+@pytest.mark.realtime  # the campaign's process pool
+def test_compare_flies_writes_prints_and_reports_a_tiny_campaign(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    mission = write_short_hover(tmp_path)
+    out = tmp_path / "campaign"
+    code = main([
+        "compare", str(mission), "--controllers", "paper,nominal", "--scenarios", "calm",
+        "--seeds", "1", "--workers", "2", "--out", str(out), "--quiet", "--logs",
+    ])  # fmt: skip
+    printed = capsys.readouterr().out
+    assert code == 0
+    assert "hover_short · calm: errors against the truth (axes_true)" in printed
+    document = json.loads((out / files.JSON_NAME).read_text())
+    assert [row["controller"] for row in document["rows"]] == ["paper", "nominal"]
+    assert document["run"]["workers"] == 2 and document["run"]["flight_s"] == 14.0
+    header = (out / files.CSV_NAME).read_text().splitlines()[0].split(",")
+    assert header[:5] == ["mission", "controller", "scenario", "seed", "passed"]
+    assert "axes_true.z.steady_max_abs" in header and "axes.z.steady_max_abs" in header
+
+    assert main(["compare", "--from", str(out), "--errors", "estimate"]) == 0
+    assert "errors against the estimate (axes)" in capsys.readouterr().out
+    assert main(["report", str(out)]) == 0
+    [png] = out.glob("*.png")
+    assert png.name == "campaign-hover_short.png" and png.stat().st_size > 10_000
+    # --logs: each flight's folder as mavdq fly writes it
+    kept = out / "flights" / "hover_short-nominal-calm-0"
+    assert {p.name for p in kept.iterdir()} == {"flight.csv", "flight.tlog", "report.json"}
+    assert (
+        json.loads((kept / "report.json").read_text())["axes_true"]["z"]["rms"]
+        == (document["rows"][1]["axes_true.z.rms"])
+    )
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--controllers", "paper,nope"], "--controllers: no 'nope'; expected one of"),
+        (["--scenarios", "calm,hurricane"], "--scenarios: no 'hurricane'; expected one of"),
+        (["--seeds", "0"], "--seeds 0: expected a whole number >= 1"),
+        (["--workers", "0"], "--workers 0: expected a whole number >= 1"),
+    ],
+)
+def test_compare_refuses_bad_input_in_one_line_before_flying(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str], message: str
+) -> None:
+    mission = write_short_hover(tmp_path)
+    assert main(["compare", str(mission), "--out", str(tmp_path / "out"), *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("mavdq: error: ") and message in err and "\n" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_compare_names_every_registered_controller_and_from_refuses_flying_options(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["compare", "hover", "--from", str(tmp_path)]) == 2
+    assert "--from prints a campaign already flown: drop MISSION" in capsys.readouterr().err
+    assert main(["compare", "--from", str(tmp_path)]) == 2
+    assert "no campaign.json or campaign.csv" in capsys.readouterr().err
+    assert main(["compare", "hover", "--controllers", "x", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert all(name in err for name in CONTROLLERS)

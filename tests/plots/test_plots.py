@@ -1,0 +1,117 @@
+"""``mavdq report``: the figures of a short lockstep flight (hover, and a circle with its
+path from above) and of a tiny campaign are written as non-empty PNGs, as many as the
+layout says; a folder that is neither is one line and exit 2."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from mavdq.campaign import files
+from mavdq.campaign.plan import FlightSpec
+from mavdq.campaign.run import report_row
+from mavdq.cli import main
+from mavdq.config import load_controller_config
+from mavdq.mission import load_mission
+from mavdq.mission.loader import mission_config_path
+from mavdq.plots.flight import read_flight
+from mavdq.service.flight import FlightPlan, SilentUi
+from mavdq.service.runner import LinkChoice, fly, write_report
+from short_missions import write_short_circle, write_short_hover
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def _flight_folder(tmp_path: Path, mission_path: Path) -> Path:
+    mission = load_mission(mission_path)
+    config_path = mission_config_path(mission_path, mission)
+    plan = FlightPlan(
+        mission=mission, mission_path=str(mission_path),
+        config=load_controller_config(config_path), config_path=str(config_path),
+        log_dir=tmp_path / mission.name, arm_allowed=True, builtin_mock=True,
+    )  # fmt: skip
+    outcome = fly(plan, LinkChoice(url=None, mock_scenario="default", mock_seed=2), SilentUi())
+    write_report(outcome, None)
+    return outcome.log_dir
+
+
+def _pngs(folder: Path) -> dict[str, int]:
+    found = {}
+    for path in sorted(folder.glob("*.png")):
+        assert path.read_bytes()[:8] == PNG_SIGNATURE, path
+        found[path.name] = path.stat().st_size
+    return found
+
+
+@pytest.mark.parametrize(
+    ("write", "expected"),
+    [
+        (write_short_hover, ["attitude.png", "inputs.png", "positions.png"]),
+        (write_short_circle, ["attitude.png", "inputs.png", "path_xy.png", "positions.png"]),
+    ],
+    ids=["hover", "circle"],
+)
+def test_report_draws_a_flight_in_the_papers_layout(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    write: Callable[[Path], Path],
+    expected: list[str],
+) -> None:
+    folder = _flight_folder(tmp_path, write(tmp_path))
+    log = read_flight(folder)
+    assert log.has("true_x") and log.windows()[0].kind == "takeoff"
+    assert log.bound("z") is not None  # the criteria came with the report
+    assert main(["report", str(folder)]) == 0
+    pngs = _pngs(folder)
+    assert sorted(pngs) == expected
+    assert all(size > 20_000 for size in pngs.values()), pngs
+    assert sorted(capsys.readouterr().out.split()) == [str(folder / name) for name in expected]
+
+
+def test_report_out_puts_the_figures_elsewhere_and_reads_a_log_without_report(
+    tmp_path: Path,
+) -> None:
+    folder = _flight_folder(tmp_path, write_short_hover(tmp_path))
+    (folder / "report.json").unlink()  # the phases then come from the CSV's phase column
+    assert main(["report", str(folder), "--out", str(tmp_path / "figures")]) == 0
+    assert sorted(_pngs(tmp_path / "figures")) == ["attitude.png", "inputs.png", "positions.png"]
+    assert not _pngs(folder)
+
+
+def _row(mission: str, controller: str, scenario: str, seed: int) -> dict[str, object]:
+    value = 0.01 * (1 + seed) * (2 if controller == "nominal" else 1)
+    axes = {a: {"rms": value, "max_abs": 2 * value, "steady_max_abs": 1.5 * value}
+            for a in ("x", "y", "z", "yaw")}  # fmt: skip
+    return {
+        "passed": True, "duration_s": 7.0, "failsafes": [], "criteria_missed": [],
+        "loop": {"ticks": 1300, "late_ticks": 0, "stale_ticks": 0},
+        "axes": axes, "axes_true": axes,
+    }  # fmt: skip
+
+
+def test_report_draws_a_campaign_as_box_plots_per_mission(tmp_path: Path) -> None:
+    rows = [
+        report_row(FlightSpec(m, c, s, seed), _row(m, c, s, seed))
+        for m in ("hover_short", "circle_short")
+        for s in ("calm", "wind")
+        for c in ("paper", "nominal")
+        for seed in (0, 1)
+    ]
+    files.write(tmp_path / "campaign", files.Campaign(rows))
+    assert main(["report", str(tmp_path / "campaign")]) == 0
+    pngs = _pngs(tmp_path / "campaign")
+    assert sorted(pngs) == ["campaign-circle_short.png", "campaign-hover_short.png"]
+    assert all(size > 20_000 for size in pngs.values())
+    assert all(math.isfinite(float(r["axes_true.x.rms"])) for r in rows)
+
+
+def test_report_refuses_a_folder_that_is_neither(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["report", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "neither a flight folder (flight.csv) nor a campaign folder" in err
+    assert main(["report", str(tmp_path / "nope")]) == 2
