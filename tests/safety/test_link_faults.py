@@ -44,7 +44,7 @@ from mavdq.config import load_controller_config
 from mavdq.mission import load_mission
 from mavdq.service.flight import FlightPlan
 from mavdq.service.runner import LinkChoice, fly
-from mavdq.sim.faults import FaultModel, FaultProfile, FaultRelay, message_id
+from mavdq.sim.faults import FaultModel, FaultProfile, FaultRelay, FaultyLink, message_id
 
 HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 ATTITUDE = mavlink.MAVLINK_MSG_ID_ATTITUDE
@@ -107,6 +107,125 @@ def test_a_freeze_holds_then_delivers_in_order_and_a_cut_drops() -> None:
     assert model.route("up", _packet(HEARTBEAT, 0), 24.9) == []
     assert model.route("down", _packet(HEARTBEAT, 0), 25.0) != []
     assert model.stats["up"].cut == 1
+
+
+class _ManualClockLoop(asyncio.SelectorEventLoop):
+    """An event loop whose clock moves only when the test sets ``now``: a loop that is
+    late is one whose clock has moved on before it ran the timers that fell due."""
+
+    now = 0.0
+
+    def time(self) -> float:
+        return self.now
+
+
+class _Wire:
+    """The far side of a carrier: what it sent, and the way back in."""
+
+    def __init__(self) -> None:
+        self.sent: list[int] = []  # sequence numbers, in the order they left
+        self.receiver = None
+
+    def send(self, data: bytes) -> None:
+        self.sent.append(data[4])
+
+    def set_receiver(self, callback) -> None:
+        self.receiver = callback
+
+    def close(self) -> None:
+        pass
+
+
+def _relay_carrier(loop: asyncio.AbstractEventLoop):
+    """A FaultRelay without sockets: ``arrive`` is a datagram the autopilot sent, read by
+    the relay's loop; the client's side records what the relay sent on."""
+    relay = FaultRelay(monitor=False)
+    relay._loop = loop
+    wire = _Wire()
+
+    class Socket:
+        def sendto(self, data: bytes, addr: object) -> None:
+            wire.send(data)
+
+    relay._client_side.connection_made(Socket())  # type: ignore[arg-type]
+    relay._client_side.peer = ("client", 1)
+    return relay.model, wire, lambda data: relay._autopilot_side.datagram_received(data, ("ap", 1))
+
+
+def _link_carrier(loop: asyncio.AbstractEventLoop):
+    """A FaultyLink: ``arrive`` is what its inner transport received from the autopilot."""
+    inner, receiver = _Wire(), _Wire()
+    link = FaultyLink(inner, FaultModel())  # type: ignore[arg-type]
+    link.set_receiver(receiver.send)
+    return link.model, receiver, inner.receiver
+
+
+@pytest.mark.parametrize("carrier", [_relay_carrier, _link_carrier], ids=["relay", "link"])
+def test_datagrams_after_a_freeze_queue_behind_the_held_ones_even_on_a_late_loop(
+    carrier,
+) -> None:
+    """Frozen, then thawed by a loop that runs late: what arrives after the freeze waits
+    behind the datagrams still held, so all of them leave in arrival order."""
+    n, m = 10, 6
+    loop = _ManualClockLoop()
+
+    async def scenario() -> list[int]:
+        model, wire, arrive = carrier(loop)
+        stats = model.stats["down"]
+        model.freeze(loop.time(), 0.5, "down")
+        for seq in range(n):  # held by the freeze
+            loop.now = seq * 0.01
+            arrive(_packet(ATTITUDE, seq))
+        await asyncio.sleep(0)
+        assert wire.sent == [] and stats.frozen == n
+        # The loop is late: its clock is past the thaw (and past every held one's due
+        # time) before it has run their timers, and it reads new datagrams first.
+        loop.now = 0.6
+        for seq in range(n, n + m // 2):
+            arrive(_packet(ATTITUDE, seq))
+        for _ in range(5):  # now the loop runs what is due
+            await asyncio.sleep(0)
+        loop.now = 0.7
+        for seq in range(n + m // 2, n + m):  # and on time again
+            arrive(_packet(ATTITUDE, seq))
+        for _ in range(5):
+            await asyncio.sleep(0)
+        assert stats.received == stats.delivered == n + m and stats.frozen == n
+        return wire.sent
+
+    try:
+        got = loop.run_until_complete(scenario())
+    finally:
+        loop.close()
+    assert got == list(range(n + m))  # all of them, none overtaken
+
+
+@pytest.mark.parametrize("carrier", [_relay_carrier, _link_carrier], ids=["relay", "link"])
+def test_a_deliberately_reordered_datagram_is_still_overtaken(carrier) -> None:
+    loop = _ManualClockLoop()
+
+    async def scenario() -> list[int]:
+        model, wire, arrive = carrier(loop)
+        model.set_profile(FaultProfile(reorder=1.0, reorder_delay_s=0.03), "down")
+        arrive(_packet(ATTITUDE, 0))  # held 30 ms...
+        model.set_profile(FaultProfile(), "down")
+        for seq in (1, 2):
+            loop.now += 0.01
+            arrive(_packet(ATTITUDE, seq))  # ...so these overtake it
+            await asyncio.sleep(0)
+        assert wire.sent == [1, 2]
+        loop.now = 0.05  # late: 0 is due, 3 arrives before its timer runs
+        arrive(_packet(ATTITUDE, 3))
+        for _ in range(5):
+            await asyncio.sleep(0)
+        assert model.stats["down"].reordered == 1
+        return wire.sent
+
+    try:
+        got = loop.run_until_complete(scenario())
+    finally:
+        loop.close()
+    assert got == [1, 2, 0, 3]  # overtaken while delayed, in its place once due
 
 
 def test_message_ids_of_both_mavlink_versions() -> None:
@@ -218,12 +337,6 @@ async def test_the_relay_carries_both_ways_over_loopback_with_its_faults() -> No
 
 
 @pytest.mark.realtime
-@pytest.mark.xfail(
-    strict=True,
-    reason="FaultRelay hands a datagram that arrives after a freeze straight on, even while "
-    "the held ones are still due (their timers run after the loop's reads): a late loop "
-    "reorders them (src/mavdq/sim/faults.py)",
-)
 async def test_a_late_loop_at_the_end_of_a_freeze_still_delivers_in_arrival_order() -> None:
     relay = await FaultRelay().start()
     loop = asyncio.get_running_loop()
@@ -613,11 +726,11 @@ def test_a_200_ms_freeze_holds_the_compensators_and_the_flight_goes_on(tmp_path:
     assert "mission not completed" not in report["criteria_missed"]
     down = relay.model.stats["down"]
     assert down.frozen > 10
-    # Held, then delivered: the relay itself lost and reordered nothing (what mavdq's own
-    # sequence counters see also depends on how fast two loaded processes drain their
-    # sockets, so they are not the measure of the freeze).
+    # Held, then delivered: the relay lost and reordered nothing, and mavdq saw no gap in
+    # the sequence numbers (a datagram sent on ahead of the held ones would make one).
     assert down.lost == down.cut == down.reordered == down.duplicated == 0
     assert down.delivered == down.received
+    assert report["link"]["seq_drops"] == 0
     rows, _ = check_logs(flight_dir(tmp_path), report)
     stale = [r for r in rows if r["stale"] == "1"]
     assert 1 <= len(stale) <= 20

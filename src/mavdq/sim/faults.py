@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import heapq
+import itertools
 import random
 import threading
 from collections.abc import Callable, Coroutine
@@ -37,7 +39,7 @@ if TYPE_CHECKING:
 Direction = Literal["up", "down"]
 _T = TypeVar("_T")
 HELD_STEP_S = 1e-6
-"""datagrams released by a freeze are due this far apart, so they keep their order"""
+"""datagrams released by a freeze are due this far apart (each after the one before)"""
 DIRECTIONS: tuple[Direction, ...] = ("up", "down")
 Address = tuple[Any, ...]
 
@@ -132,8 +134,9 @@ class FaultModel:
             stats.reordered += 1
             at = now + profile.reorder_delay_s
         elif at < self._held_until[direction] or at < self._freeze_until[direction]:
-            # Behind a freeze, in arrival order: timers due at the same instant would run
-            # in any order, so each one is due a microsecond after the one before.
+            # Behind a freeze, in arrival order: each one is due a microsecond after the
+            # one before, so the due times alone give the order (the carriers' outboxes
+            # also keep datagrams due at the same instant in arrival order).
             if at < self._freeze_until[direction]:
                 stats.frozen += 1
             at = max(self._freeze_until[direction], self._held_until[direction] + HELD_STEP_S)
@@ -154,17 +157,52 @@ def _directions(direction: Direction | None) -> tuple[Direction, ...]:
     return (direction,)
 
 
-def _schedule(
-    loop: asyncio.AbstractEventLoop,
-    routed: list[tuple[float, bytes]],
-    now: float,
-    deliver: Callable[[bytes], None],
-) -> None:
-    for at, data in routed:
-        if at <= now:
-            deliver(data)
-        else:
-            loop.call_at(at, deliver, data)
+class _Outbox:
+    """One direction's way out of a carrier: datagrams leave in the order they are due,
+    those due at the same instant in the order the model routed them.
+
+    A datagram is never sent ahead of one routed before it that is due no later. A loop
+    that runs late reads a datagram that came after a freeze (or after a delay) before it
+    runs the timers of the ones held until then, though those are due first: handing the
+    new one straight on would overtake them. So it waits behind them, and whatever is
+    overdue leaves with it, in order. Only a later due time (a deliberately reordered
+    datagram, :attr:`FaultProfile.reorder`) lets a datagram be overtaken.
+    """
+
+    def __init__(self, deliver: Callable[[bytes], None]) -> None:
+        self._deliver = deliver
+        self._held: list[tuple[float, int, bytes]] = []  # a heap: (due, arrival, data)
+        self._arrivals = itertools.count()
+        self._timer: asyncio.TimerHandle | None = None
+
+    def post(
+        self, loop: asyncio.AbstractEventLoop, routed: list[tuple[float, bytes]], now: float
+    ) -> None:
+        for at, data in routed:
+            if at <= now and not self._held:
+                self._deliver(data)  # nothing ahead of it: on at once
+            else:
+                heapq.heappush(self._held, (at, next(self._arrivals), data))
+        self._release(loop, now)
+
+    def _release(self, loop: asyncio.AbstractEventLoop, now: float) -> None:
+        """Send everything due by ``now``, in order, then wait for the next one due."""
+        held = self._held
+        try:
+            while held and held[0][0] <= now:
+                self._deliver(heapq.heappop(held)[2])
+        finally:
+            if held:
+                due = held[0][0]
+                if self._timer is None or self._timer.when() > due:
+                    if self._timer is not None:
+                        self._timer.cancel()
+                    self._timer = loop.call_at(due, self._on_timer, loop, due)
+
+    def _on_timer(self, loop: asyncio.AbstractEventLoop, due: float) -> None:
+        self._timer = None
+        # asyncio runs a timer up to its clock resolution early: it is due all the same.
+        self._release(loop, max(loop.time(), due))
 
 
 # --- what crosses the relay, as a test wants to know it ----------------------------------
@@ -255,6 +293,10 @@ class FaultRelay:
         self._ports = (autopilot_port, client_port)
         self._autopilot_side = _Side(self, "down")  # the autopilot's datagrams arrive here
         self._client_side = _Side(self, "up")  # and the client's here
+        self._outboxes: dict[Direction, _Outbox] = {
+            "down": _Outbox(self._client_side.send),
+            "up": _Outbox(self._autopilot_side.send),
+        }
         self._loop: asyncio.AbstractEventLoop | None = None
         self.autopilot_port = 0
         self.client_port = 0
@@ -289,10 +331,9 @@ class FaultRelay:
     def _forward(self, direction: Direction, data: bytes) -> None:
         if self.monitor is not None:
             self.monitor.observe(direction, data)
-        out = self._client_side if direction == "down" else self._autopilot_side
         now = self._now()
         assert self._loop is not None
-        _schedule(self._loop, self.model.route(direction, data, now), now, out.send)
+        self._outboxes[direction].post(self._loop, self.model.route(direction, data, now), now)
 
     # --- what a test does -------------------------------------------------------------
 
@@ -358,12 +399,14 @@ class FaultyLink:
         self.inner = inner
         self.model = model
         self._receiver: Callable[[bytes], None] = lambda data: None
+        self._up = _Outbox(lambda data: self.inner.send(data))
+        self._down = _Outbox(lambda data: self._receiver(data))
         inner.set_receiver(self._on_bytes)
 
     def send(self, data: bytes) -> None:
         loop = asyncio.get_running_loop()
         now = loop.time()
-        _schedule(loop, self.model.route("up", data, now), now, self.inner.send)
+        self._up.post(loop, self.model.route("up", data, now), now)
 
     def set_receiver(self, callback: Callable[[bytes], None]) -> None:
         self._receiver = callback
@@ -374,4 +417,4 @@ class FaultyLink:
     def _on_bytes(self, data: bytes) -> None:
         loop = asyncio.get_running_loop()
         now = loop.time()
-        _schedule(loop, self.model.route("down", data, now), now, self._receiver)
+        self._down.post(loop, self.model.route("down", data, now), now)
