@@ -14,7 +14,7 @@ from typing import Any, NoReturn
 
 from mavdq.cli.common import run_handler
 
-COMMANDS = ("fly", "preflight", "analyze", "sim", "relay", "compare", "report")
+COMMANDS = ("fly", "preflight", "analyze", "sim", "relay", "compare", "report", "identify", "tune")
 """Each is ``mavdq.cli.<name>`` with ``register(subparsers)``, which adds the sub-command
 with ``set_defaults(handler=run)``; a handler returns the process exit code."""
 

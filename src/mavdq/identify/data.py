@@ -1,0 +1,231 @@
+"""A flight folder's time series for the fits: from ``flight.csv`` (a row per tick, what
+``mavdq fly`` writes, :mod:`mavdq.service.recorder`) or, when only ``flight.tlog`` is there,
+from the MAVLink itself (both directions are recorded: ATTITUDE and LOCAL_POSITION_NED in,
+the SET_ATTITUDE_TARGET mavdq sent out), resampled at the setpoints as the CSV is.
+
+Every channel is fitted on the airborne span, and each signal in the paper's channel
+frame (DESIGN §1): ``θ_ch = -pitch`` for x, ``roll`` for y, heading-frame velocities,
+height up. The rate loop works on FRD body rates, so the rate channels pair the body-rate
+command with the measured body rate (``-q`` with ``-sp_q`` for x, ``p`` with ``sp_p`` for
+y, ``r`` with ``sp_r`` for yaw): near hover these are the Euler rates of the model.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mavdq.errors import UserError
+from mavdq.identify.fit import (
+    ChannelFit,
+    FitOptions,
+    fit_height,
+    fit_rate_channel,
+    fit_translation,
+)
+
+Array = NDArray[np.float64]
+SIGNALS = (
+    "t",
+    "roll",
+    "pitch",
+    "yaw",
+    "p",
+    "q",
+    "r",
+    "z",
+    "vx",
+    "vy",
+    "vz",
+    "sp_p",
+    "sp_q",
+    "sp_r",
+    "sp_thrust",
+)
+_NOT_FLYING = {"idle", "stopped", "landing"}
+AIRBORNE_M = 0.1
+"""above the first sample's height by this much: in the air (the ground contact is not
+the model)"""
+
+
+@dataclass(frozen=True)
+class FlightSeries:
+    """The airborne span of one flight at the loop rate, one array per signal."""
+
+    signals: dict[str, Array]
+    valid: NDArray[np.bool_]
+    """False where the tick ran on a late or stale sample (the state did not move)"""
+    dt: float
+    source: str
+
+    def __getitem__(self, name: str) -> Array:
+        return self.signals[name]
+
+
+def load_flight(folder: Path) -> FlightSeries:
+    """``folder``'s flight.csv, else its flight.tlog; UserError naming what is wrong."""
+    if not folder.is_dir():
+        raise UserError(f"{folder}: no such flight folder")
+    csv_path = folder / "flight.csv"
+    tlog_path = folder / "flight.tlog"
+    if csv_path.is_file():
+        return _from_csv(csv_path)
+    if tlog_path.is_file():
+        return _from_tlog(tlog_path)
+    raise UserError(f"{folder}: no flight.csv or flight.tlog in it (not a flight folder?)")
+
+
+def _from_csv(path: Path) -> FlightSeries:
+    with path.open(newline="", encoding="utf-8") as handle:
+        reader = csv.DictReader(handle)
+        missing = [
+            c for c in (*SIGNALS, "phase", "late", "stale") if c not in (reader.fieldnames or [])
+        ]
+        if missing:
+            raise UserError(f"{path}: not a mavdq flight log (no column {', '.join(missing)})")
+        columns: dict[str, list[float]] = {c: [] for c in SIGNALS}
+        flying: list[bool] = []
+        good: list[bool] = []
+        for row in reader:
+            try:
+                values = {c: float(row[c]) for c in SIGNALS}
+                late = row["late"] not in ("0", "") or row["stale"] not in ("0", "")
+            except (TypeError, ValueError):
+                break  # a truncated last line (the flight was cut): keep what came before
+            for c in SIGNALS:
+                columns[c].append(values[c])
+            flying.append(row["phase"] not in _NOT_FLYING)
+            good.append(not late)
+    if not flying:
+        raise UserError(f"{path}: no rows")
+    return _airborne(
+        {c: np.array(v) for c, v in columns.items()},
+        np.array(flying),
+        np.array(good),
+        f"{path}",
+    )
+
+
+def _from_tlog(path: Path) -> FlightSeries:
+    """The tlog resampled at each SET_ATTITUDE_TARGET: the newest ATTITUDE and
+    LOCAL_POSITION_NED before it, as the control tick saw them."""
+    from pymavlink import mavutil
+
+    try:
+        log = mavutil.mavlink_connection(str(path), dialect="common")
+    except Exception as exc:  # pymavlink raises bare Exceptions on a bad file
+        raise UserError(f"{path}: cannot read the tlog ({exc})") from None
+    att: tuple[float, ...] | None = None
+    att_seen = -1
+    pos: tuple[float, float, float, float] | None = None
+    columns: dict[str, list[float]] = {c: [] for c in SIGNALS}
+    good: list[bool] = []
+    last_att_used = -2
+    types = ["ATTITUDE", "LOCAL_POSITION_NED", "SET_ATTITUDE_TARGET"]
+    try:
+        while True:
+            msg = log.recv_match(type=types)
+            if msg is None:
+                break
+            kind = msg.get_type()
+            if kind == "ATTITUDE":
+                att = (msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed, msg.yawspeed)
+                att_seen += 1
+            elif kind == "LOCAL_POSITION_NED":
+                pos = (msg.z, msg.vx, msg.vy, msg.vz)
+            elif att is not None and pos is not None and msg.type_mask & 0x80:
+                stamp = float(getattr(msg, "_timestamp", math.nan))
+                values = (
+                    stamp,
+                    *att,
+                    *pos,
+                    msg.body_roll_rate,
+                    msg.body_pitch_rate,
+                    msg.body_yaw_rate,
+                    msg.thrust,
+                )
+                for c, v in zip(SIGNALS, values, strict=True):
+                    columns[c].append(float(v))
+                good.append(att_seen != last_att_used)
+                last_att_used = att_seen
+    except Exception as exc:  # a truncated or corrupt record deep in pymavlink
+        if not columns["t"]:
+            raise UserError(f"{path}: the tlog is unreadable ({exc})") from None
+    if len(columns["t"]) < 2:
+        raise UserError(
+            f"{path}: the tlog holds no body-rate SET_ATTITUDE_TARGET with ATTITUDE and "
+            "LOCAL_POSITION_NED (truncated, or not a mavdq flight?)"
+        )
+    signals = {c: np.array(v) for c, v in columns.items()}
+    flying = signals["sp_thrust"] > 0.0
+    return _airborne(signals, flying, np.array(good), f"{path}")
+
+
+def _airborne(
+    signals: dict[str, Array], flying: NDArray[np.bool_], good: NDArray[np.bool_], source: str
+) -> FlightSeries:
+    """The span from lift-off (``AIRBORNE_M`` above the first height) to the last flying
+    tick before the landing."""
+    height = -signals["z"]
+    ground = height[np.isfinite(height)][:1]
+    ground_h = float(ground[0]) if ground.size else 0.0
+    airborne = flying & np.isfinite(signals["sp_thrust"]) & (height > ground_h + AIRBORNE_M)
+    idx = np.flatnonzero(airborne)
+    if idx.size < 2:
+        raise UserError(f"{source}: the vehicle never flew (no airborne rate-level ticks)")
+    first, last = int(idx[0]), int(idx[-1]) + 1
+    span = {c: v[first:last].astype(float) for c, v in signals.items()}
+    valid = good[first:last] & airborne[first:last]
+    for v in span.values():
+        valid &= np.isfinite(v)
+    t = span["t"]
+    steps = np.diff(t)
+    steps = steps[np.isfinite(steps) & (steps > 0)]
+    if steps.size == 0:
+        raise UserError(f"{source}: no usable time stamps")
+    dt = float(np.median(steps))
+    return FlightSeries(span, valid, dt, source)
+
+
+def channel_inputs(series: FlightSeries) -> dict[str, tuple[Array, Array]]:
+    """Per rate channel ``(u, ω)``: commanded and measured rate in the channel's sign."""
+    return {
+        "x": (-series["sp_q"], -series["q"]),
+        "y": (series["sp_p"], series["p"]),
+        "yaw": (series["sp_r"], series["r"]),
+    }
+
+
+def identify_flight(
+    series: FlightSeries,
+    channels: tuple[str, ...] = ("x", "y", "yaw", "z"),
+    options: FitOptions | None = None,
+) -> dict[str, ChannelFit]:
+    """Every requested channel's fits: ``x``/``y``/``yaw`` the rate loop, ``z`` height,
+    and ``x-b1``/``y-b1`` the translation when x/y are asked for."""
+    opts = options or FitOptions()
+    fits: dict[str, ChannelFit] = {}
+    rates = channel_inputs(series)
+    dt, valid = series.dt, series.valid
+    yaw = np.unwrap(np.where(np.isfinite(series["yaw"]), series["yaw"], 0.0))
+    c, s = np.cos(yaw), np.sin(yaw)
+    vx, vy = series["vx"], series["vy"]
+    heading = {"x": (-series["pitch"], c * vx + s * vy), "y": (series["roll"], -s * vx + c * vy)}
+    for ch in channels:
+        if ch in rates:
+            u, omega = rates[ch]
+            fits[ch] = fit_rate_channel(
+                ch, u, omega, dt, valid=valid, options=opts, detect_limit=ch == "yaw"
+            )
+        if ch in heading:
+            angle, speed = heading[ch]
+            fits[f"{ch}-b1"] = fit_translation(ch, angle, speed, dt, valid=valid, options=opts)
+        if ch == "z":
+            up_thrust = series["sp_thrust"] * np.cos(series["roll"]) * np.cos(series["pitch"])
+            fits["z"] = fit_height(up_thrust, -series["vz"], dt, valid=valid, options=opts)
+    return fits

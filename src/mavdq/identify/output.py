@@ -1,0 +1,90 @@
+"""A complete config with the identified model numbers: the input config's text with its
+``model:`` values replaced, the fits and their intervals as comments on top. The gains
+``K_i`` and filters ``f_i`` stay those of the input (``mavdq tune`` redesigns them), so
+the result must still load and have Hurwitz ``A_iH``; the caller checks that."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from mavdq.config.loader import read_config_mapping
+from mavdq.identify.fit import ChannelFit
+
+ModelValues = dict[str, dict[str, float]]
+"""channel -> model key -> new value (``tau``, ``b1``, ``hover_thrust``)"""
+
+
+def model_values(fits: dict[str, ChannelFit]) -> ModelValues:
+    """The config numbers the accepted fits give: ``tau`` of x, y, yaw, ``b1`` of x, y,
+    ``hover_thrust`` of z (``b_z = g / hover_thrust`` in the config's form)."""
+    values: ModelValues = {}
+    for ch in ("x", "y", "yaw"):
+        fit = fits.get(ch)
+        if fit is not None and fit.accepted:
+            values.setdefault(ch, {})["tau"] = round(fit.param("tau").value, 4)
+    for ch in ("x", "y"):
+        fit = fits.get(f"{ch}-b1")
+        if fit is not None and fit.accepted:
+            values.setdefault(ch, {})["b1"] = round(fit.param("b1").value, 3)
+    z = fits.get("z")
+    if z is not None and z.accepted:
+        values["z"] = {"hover_thrust": round(z.param("hover_thrust").value, 4)}
+    return values
+
+
+def header(fits: dict[str, ChannelFit], source: str, base: Path) -> str:
+    lines = [
+        f"# Identified by `mavdq identify --log` from {source}",
+        f"# (models replaced in {base}; gains K and filters f are the input's: `mavdq tune`",
+        "#  redesigns them). Fits: first 70 % of the airborne samples, VAF on the last 30 %.",
+    ]
+    for fit in fits.values():
+        lines.append(f"#   {fit.form}")
+        lines.append(f"#     {fit.summary()}")
+    return "\n".join(lines) + "\n"
+
+
+def _replace_in_text(text: str, values: ModelValues) -> str | None:
+    """``text`` with each channel's ``model: {...}`` values replaced, or None when the
+    file does not spell them out that way (an ``extends:`` variant)."""
+    lines = text.splitlines(keepends=True)
+    try:
+        start = next(i for i, line in enumerate(lines) if line.rstrip() == "channels:")
+    except StopIteration:
+        return None
+    current: str | None = None
+    done: set[str] = set()
+    for i in range(start + 1, len(lines)):
+        line = lines[i]
+        if line.strip() and not line.startswith(" ") and not line.startswith("#"):
+            break  # the next top-level key
+        m = re.match(r"^  (\w+):\s*$", line)
+        if m:
+            current = m.group(1)
+            continue
+        if current in values and re.match(r"^\s+model:\s*\{", line):
+            for key, value in values[current].items():
+                pattern = rf"(\b{key}:\s*)[^,}}]+"
+                line, count = re.subn(pattern, rf"\g<1>{value:g}", line)
+                if count != 1:
+                    return None
+            lines[i] = line
+            done.add(current)
+    return "".join(lines) if done == set(values) else None
+
+
+def config_text(base: Path, values: ModelValues, comments: str) -> str:
+    """The new config: ``base``'s own text with the values replaced where it spells the
+    models out, else its resolved mapping (``extends:`` merged) written out in full."""
+    text = base.read_text(encoding="utf-8")
+    replaced = _replace_in_text(text, values)
+    if replaced is not None:
+        return comments + replaced
+    data: dict[str, Any] = read_config_mapping(base)
+    for ch, new in values.items():
+        data["channels"][ch]["model"].update(new)
+    return comments + yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
