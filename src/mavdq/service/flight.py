@@ -132,6 +132,8 @@ class Flight:
         self._rejected_before: dict[str, int] = {}
         """the state assembly's refusals when the mission stage began"""
         self._noted: set[str] = set()
+        self._resets_told = 0
+        """estimator resets already shown as a status line"""
 
     # --- the sequence -------------------------------------------------------------------
 
@@ -313,6 +315,16 @@ class Flight:
                 elif reason not in self._noted:
                     self._noted.add(reason)
                     self.ui.status(f"telemetry: dropping {reason} samples (counted in the report)")
+        guard = state.estimate
+        if guard is not None:
+            for reset in guard.resets[self._resets_told :]:
+                north, east, down = reset.step_ned
+                self.ui.status(
+                    f"estimator reset: the position estimate jumped {north:+.2f} m north, "
+                    f"{east:+.2f} m east, {-down:+.2f} m up; the mission's frame moves with "
+                    "it (in the report)"
+                )
+            self._resets_told = len(guard.resets)
 
     def _fenced_too_long(self, loop: ControlLoop) -> bool:
         """Each geofence breach as a failsafe line; True (landing) once the mission has
