@@ -138,4 +138,6 @@ link:
   # rate over that period, or leaves one silent for silence_share of
   # failsafe.telemetry_timeout_s while its other packets arrive without a sequence gap:
   # another ground station lowered it (autopilots keep one rate per message per link).
-  streams: {reassert_period_s: 1.0, low_rate_fraction: 0.5, silence_share: 0.75}
+  # After max_fruitless_reasserts in a row that did not bring the rates back, it stops.
+  streams: {reassert_period_s: 1.0, low_rate_fraction: 0.5, silence_share: 0.75,
+            max_fruitless_reasserts: 5}

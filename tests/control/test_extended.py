@@ -82,8 +82,9 @@ def test_a_reference_move_is_not_a_disturbance() -> None:
 
 
 def test_the_shift_turns_with_the_heading_not_the_estimate() -> None:
-    """A north disturbance estimate becomes a pitch shift at yaw 0 and a roll shift (to the
-    left, negative φ) at yaw 90°: the state lives in NED, only its output rotates."""
+    """A south-pushing shift (a_R north < 0) is a nose-up pitch shift at yaw 0, and at yaw
+    90° (facing east, south on the right) a right-roll shift (positive φ): the state
+    lives in NED, only its output rotates."""
     config = load_controller_config(X650)
     reference = Reference(
         position=(0.0, 0.0, -1.0), velocity=(0.0, 0.0, 0.0), acceleration=(0.0, 0.0, 0.0),

@@ -25,3 +25,4 @@ link:
     reassert_period_s: 1.0
     low_rate_fraction: 0.5
     silence_share: 0.75
+    max_fruitless_reasserts: 5

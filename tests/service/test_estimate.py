@@ -173,3 +173,54 @@ def test_the_assembler_still_refuses_a_duplicate_of_a_corrected_sample(
     assert state.rejections["duplicate"] == 1
     counts = state.counts()["estimate"]
     assert isinstance(counts, dict) and counts["resets"] == 0
+
+
+def test_a_reported_reset_that_came_before_its_odometry_is_taken_back(
+    settings: EstimateSettings,
+) -> None:
+    """ODOMETRY after the LOCAL_POSITION_NED that carried the jump: the jump (4 cm, inside
+    the gate) is taken out of every later sample, and not taken twice."""
+    times, samples = hover_track(10.0)
+    samples[400:, 0] += 0.04
+    cond = EstimateConditioner(settings)
+    used = []
+    for i, (t, row) in enumerate(zip(times, samples, strict=True)):
+        used.append(cond.condition(t, tuple(float(v) for v in row)))  # type: ignore[arg-type]
+        if i == 400:
+            cond.expect_reset()
+    assert [r.source for r in cond.resets] == ["counter"]
+    assert cond.resets[0].step_ned[0] == pytest.approx(0.04, abs=0.01)
+    after = np.array(used[401:])[:, 0] - (samples[401:, 0] - 0.04)
+    assert np.abs(after).max() < 0.01
+
+
+def test_a_reported_reset_is_taken_across_a_telemetry_gap(settings: EstimateSettings) -> None:
+    """A counter-announced reset in a gap is still taken (none is inferred there)."""
+    times, samples = hover_track(10.0)
+    gap_ms = int((settings.max_gap_s + 0.3) * 1000)
+    times = [t + (gap_ms if i >= 300 else 0) for i, t in enumerate(times)]
+    samples[300:, 0] += 0.6
+    cond = EstimateConditioner(settings)
+    for i, (t, row) in enumerate(zip(times, samples, strict=True)):
+        if i == 300:
+            cond.expect_reset()
+        cond.condition(t, tuple(float(v) for v in row))  # type: ignore[arg-type]
+    assert [r.source for r in cond.resets] == ["counter"]
+    assert cond.resets[0].step_ned[0] == pytest.approx(0.6, abs=0.05)
+
+
+def test_the_assembler_turns_an_odometry_reset_counter_change_into_a_reset(
+    settings: EstimateSettings,
+) -> None:
+    state = StateAssembler(1, estimate=settings)
+    for k in range(200):
+        assert state.on_local_position(_Position(1000 + 20 * k, (0.0, 0.0, -1.0, 0.0, 0.0, 0.0)), 0)
+    odometry = _Position(5000, (0.0,) * 6)
+    state.on_odometry_reset_counter(odometry, 3)  # the first counter seen: no change yet
+    state.on_odometry_reset_counter(odometry, 3)
+    assert state.estimate is not None and state.estimate.resets == []
+    state.on_odometry_reset_counter(odometry, 4)
+    state.on_local_position(_Position(1000 + 20 * 200, (0.05, 0.0, -1.0, 0.0, 0.0, 0.0)), 0)
+    assert [r.source for r in state.estimate.resets] == ["counter"]
+    assert state.position is not None
+    assert state.position.values[0] == pytest.approx(0.0, abs=1e-9)  # the 5 cm taken out

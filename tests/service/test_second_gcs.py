@@ -445,3 +445,18 @@ def test_the_link_watch_takes_no_member_heartbeat_for_the_autopilot_s() -> None:
 
     counted, with_autopilot, tripped = asyncio.run(watch())
     assert (counted, with_autopilot, tripped) == (0, 1, [])
+
+
+def test_re_asserting_stops_once_it_keeps_failing(tmp_path: Path) -> None:
+    """A member that lowers the rates again after every re-assert, for longer than
+    ``max_fruitless_reasserts`` periods: mavdq stops asking and says so once."""
+    hover_s = STREAMS.max_fruitless_reasserts * STREAMS.reassert_period_s + 4.0
+    every_s, until_s = 0.3, LOWER_AT_S + hover_s - 0.5
+    script = [
+        (LOWER_AT_S + i * every_s, lower_streams(QGC_RATE_HZ))
+        for i in range(int((until_s - LOWER_AT_S) / every_s))
+    ]
+    flown = _fly(tmp_path, QGC, script, hover_s=hover_s)
+    assert flown.report["link"]["rate_reasserts"] == STREAMS.max_fruitless_reasserts
+    gave_up = [line for line in flown.said if "not asking again" in line]
+    assert len(gave_up) == 1

@@ -11,6 +11,8 @@ already flown. Exit codes: 0 every flight flew (whether or not it met its criter
 from __future__ import annotations
 
 import argparse
+import contextlib
+import sys
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -22,6 +24,7 @@ from mavdq.errors import UserError
 if TYPE_CHECKING:
     from mavdq.campaign.files import Campaign
     from mavdq.campaign.plan import CampaignPlan
+    from mavdq.campaign.run import Row
     from mavdq.cli.common import Subparsers
 
 DEFAULT_SEEDS = 20
@@ -216,7 +219,6 @@ def fly_campaign(args: argparse.Namespace, plan: CampaignPlan, out: Path) -> Cam
 
     from mavdq.campaign.files import Campaign
     from mavdq.campaign.pool import default_workers, run_cluster, run_local
-    from mavdq.campaign.run import Row
 
     specs = plan.flights()
     log_root = str(out / "flights") if args.logs else None
@@ -248,10 +250,27 @@ def fly_campaign(args: argparse.Namespace, plan: CampaignPlan, out: Path) -> Cam
 
         started = datetime.now(UTC).isoformat(timespec="seconds")
         wall0 = time.perf_counter()
-        if args.cluster:
-            rows = run_cluster(plan, specs, address=args.cluster, log_root=log_root, on_row=on_row)
-        else:
-            rows = run_local(plan, specs, workers=workers, log_root=log_root, on_row=on_row)
+        arrived: dict[int, Row] = {}
+
+        def keep(index: int, row: Row) -> None:
+            arrived[index] = row
+            on_row(index, row)
+
+        try:
+            if args.cluster:
+                rows = run_cluster(plan, specs, address=args.cluster, log_root=log_root,
+                                   on_row=keep)  # fmt: skip
+            else:
+                rows = run_local(plan, specs, workers=workers, log_root=log_root, on_row=keep)
+        except BaseException as exc:
+            # Ctrl-C or a worker that died: what was flown is kept, then the cause goes on.
+            _keep_partial(out, plan, [arrived[i] for i in sorted(arrived)], len(specs), started)
+            if isinstance(exc, Exception) and not isinstance(exc, UserError):
+                raise UserError(
+                    f"the campaign stopped after {len(arrived)} of {len(specs)} flights: "
+                    f"{type(exc).__name__}: {exc} (the flown ones are in {out})"
+                ) from None
+            raise
         wall = time.perf_counter() - wall0
     flown = sum(float(r["duration_s"]) for r in rows if not r["error"])
     run_info = {
@@ -264,6 +283,23 @@ def fly_campaign(args: argparse.Namespace, plan: CampaignPlan, out: Path) -> Cam
         "cluster": args.cluster,
     }
     return Campaign(rows, plan.describe(), run_info)
+
+
+def _keep_partial(
+    out: Path, plan: CampaignPlan, rows: list[Row], planned: int, started: str
+) -> None:
+    """Write the rows flown before a campaign stopped (``run.complete`` false)."""
+    from importlib.metadata import version
+
+    from mavdq.campaign import files
+
+    if not rows:
+        return
+    info = {"mavdq": version("mavdq"), "started": started, "flights": len(rows),
+            "planned": planned, "complete": False}  # fmt: skip
+    with contextlib.suppress(OSError):
+        files.write(out, files.Campaign(rows, plan.describe(), info))
+        print(f"mavdq: compare: {len(rows)} of {planned} flights kept in {out}", file=sys.stderr)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -60,6 +60,7 @@ def parse_channels(text: str) -> tuple[str, ...]:
 
 
 def run(args: argparse.Namespace) -> int:
+    import os
     import re
 
     from mavdq.config import load_controller_config
@@ -85,11 +86,24 @@ def run(args: argparse.Namespace) -> int:
         print(f"mavdq: identify: {fit.channel}: {fit.refusal}", file=sys.stderr)
     if refused:
         return 1
+    for name, fit in fits.items():
+        if name.endswith("-b1") and not fit.accepted:
+            print(f"mavdq: identify: {fit.channel}: {fit.refusal}; keeping the config's b1",
+                  file=sys.stderr)  # fmt: skip
     if args.out is not None:
         text = config_text(base, model_values(fits), header(fits, series.source, base))
         text = re.sub(r"^name: .*$", f"name: {args.out.stem}", text, count=1, flags=re.MULTILINE)
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text, encoding="utf-8")
-        load_controller_config(args.out)  # still valid, A_iH still Hurwitz, or one line
+        # Beside the target (relative paths resolve alike), checked, then moved into
+        # place: a config that fails (A_iH no longer Hurwitz with the kept gains) is
+        # never left behind.
+        staged = args.out.with_name(f".{args.out.name}.partial")
+        staged.write_text(text, encoding="utf-8")
+        try:
+            load_controller_config(staged)
+        except BaseException:
+            staged.unlink(missing_ok=True)
+            raise
+        os.replace(staged, args.out)
         print(f"wrote {args.out}")
     return 0

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -693,11 +694,23 @@ def run(args: argparse.Namespace) -> int:
     if out is None:
         console.print("no --out: nothing written")
         return 0
-    written = write_config(source, out, _values(args, tuning), _header(args.config, args, tuning))
-    tuned = load_controller_config(out)
-    for ch, d in designs.items():
-        if list(getattr(tuned.channels, ch).K) != [float(k) for k in d.K]:
-            raise UserError(f"{out}: channels.{ch}.K did not come out as designed (a bug in tune)")
+    # Written beside the target (relative paths resolve alike), checked, then moved into
+    # place: a config that does not load is never left behind.
+    staged = out.with_name(f".{out.name}.partial")
+    try:
+        written = write_config(
+            source, staged, _values(args, tuning), _header(args.config, args, tuning)
+        )
+        tuned = load_controller_config(staged)
+        for ch, d in designs.items():
+            if list(getattr(tuned.channels, ch).K) != [float(k) for k in d.K]:
+                raise UserError(
+                    f"{out}: channels.{ch}.K did not come out as designed (a bug in tune)"
+                )
+    except BaseException:
+        staged.unlink(missing_ok=True)
+        raise
+    os.replace(staged, out)
     how = "the input's lines, values replaced" if written.how == "edited" else "regenerated"
     console.print(f"wrote {out} ({how}); check it with: mavdq analyze {out}")
     return 0

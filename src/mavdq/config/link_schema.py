@@ -75,6 +75,11 @@ class StreamSettings(StrictModel):
         "the autopilot's other packets arrive without a gap in their sequence numbers is "
         "asked for again: early enough to arrive before the stale-telemetry failsafe"
     )
+    max_fruitless_reasserts: Annotated[int, Field(ge=1)] = Field(
+        description="after this many re-asserts in a row with no full period of healthy "
+        "rates after them, stop asking and say so once: an autopilot or a link that cannot "
+        "send the rate is not helped by commands every period"
+    )
 
 
 class LinkSettings(StrictModel):

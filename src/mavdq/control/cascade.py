@@ -151,8 +151,13 @@ def saturate_thrust(
         tx, ty = tx / txy * txy_max, ty / txy * txy_max
     scale = GRAVITY / hover_thrust
     arw = 2.0 / xy_vel_p
-    ex -= arw * (acc_sp[0] - tx * scale)
-    ey -= arw * (acc_sp[1] - ty * scale)
+    # PX4 runs the tracking anti-windup only when the limits cut the demand: the produced
+    # acceleration is also smaller than asked whenever the vertical axis takes thrust
+    # (produced = demand·(1 − a_z/g)), which is no saturation.
+    px, py = tx * scale, ty * scale
+    if acc_sp[0] * acc_sp[0] + acc_sp[1] * acc_sp[1] > px * px + py * py:
+        ex -= arw * (acc_sp[0] - px)
+        ey -= arw * (acc_sp[1] - py)
     return (tx, ty, tz), (ex, ey, ez)
 
 

@@ -177,8 +177,13 @@ class ExtendedController(DecoupledController):
     # ------------------------------------------------------------------ state
 
     def reset(self, state: VehicleState, reference: Reference) -> None:
+        """Start at ``a_R = 0``: the steady state for the current position and *no* applied
+        acceleration. Taken from the measured attitude, a vehicle started on a slope would
+        lift off holding the ground's tilt as a disturbance estimate (0.3 m of drift on a
+        5° slope); in the air (resume) the compensator learns the wind again within
+        ~1/f_o."""
         position, _ = self._horizontal(state)
-        self.outer.reset(position, self._applied_accel(state))
+        self.outer.reset(position, (0.0, 0.0))
         self._shift = (0.0, 0.0, 0.0, 0.0)
         self._a_r = (0.0, 0.0)
         super().reset(state, reference)

@@ -76,14 +76,31 @@ class EstimateConditioner:
         self._learned_s = 0.0
         """seconds of innovations seen: none is a reset before ``innovation_tau_s``"""
         self._counter_reset = False
+        self._last_innovation: tuple[int, list[float]] | None = None
+        """the last sample's innovation, while it was not taken as a reset"""
 
     def restart(self) -> None:
         """Forget the history (an autopilot reboot: a new time base), keep the offsets."""
         self._last = None
 
     def expect_reset(self) -> None:
-        """The autopilot reported a reset (``ODOMETRY.reset_counter`` changed): the next
-        sample's innovation is the step, whatever its size."""
+        """The autopilot reported a reset (``ODOMETRY.reset_counter`` changed).
+
+        ODOMETRY and LOCAL_POSITION_NED are separate streams, so the jump may already have
+        come: if the last sample's innovation stood out from the noise (beyond 3 σ) and was
+        not taken, it is taken now, for every later sample. Otherwise the next sample's
+        innovation is the step, whatever its size, even across a telemetry gap.
+        """
+        last = self._last_innovation
+        self._last_innovation = None
+        if last is not None:
+            time_boot_ms, d = last
+            if (
+                d[0] * d[0] + d[1] * d[1] > 9.0 * 2.0 * self._var_xy
+                or d[2] * d[2] > 9.0 * self._var_z
+            ):
+                self._take_reset(time_boot_ms, d, None, "counter")
+                return
         self._counter_reset = True
 
     def condition(self, time_boot_ms: int, values: Values) -> Values:
@@ -93,9 +110,15 @@ class EstimateConditioner:
         v = (values[3], values[4], values[5])
         last = self._last
         dt = math.inf if last is None else (time_boot_ms - last[0]) / 1000.0
-        if last is None or not 0.0 < dt <= self.settings.max_gap_s:
-            self._p_hat = list(p)
+        if last is not None and dt > self.settings.max_gap_s and self._counter_reset:
+            # A reset the autopilot announced is taken even across a gap; none is inferred.
             self._counter_reset = False
+            prev = last[1]
+            d = [p[i] - (prev[i] + 0.5 * (prev[3 + i] + v[i]) * dt) for i in range(3)]
+            self._take_reset(time_boot_ms, d, p, "counter")
+        if last is None or not 0.0 < dt <= self.settings.max_gap_s:
+            self._p_hat = list(p)  # (a pending counter reset waits for the next sample)
+            self._last_innovation = None
         else:
             self._detect_reset(time_boot_ms, p, v, last[1], dt)
             self._observe(p, v, dt)
@@ -125,6 +148,7 @@ class EstimateConditioner:
         self._var_xy += beta * (0.5 * (d_xy2 if learning else min(d_xy2, gate_xy2)) - self._var_xy)
         self._var_z += beta * ((d_z2 if learning else min(d_z2, gate_z2)) - self._var_z)
         self._learned_s += dt
+        self._last_innovation = (time_boot_ms, d)
         if learning and not counter:
             return  # the first innovation_tau_s (on the ground) only learn what noise is
         if counter or d_xy2 > gate_xy2:
@@ -133,14 +157,24 @@ class EstimateConditioner:
             step[2] = d[2]
         if step == [0.0, 0.0, 0.0]:
             return
-        for i in range(3):  # (the observer's p̂ follows the corrected position: no jump)
+        self._last_innovation = None
+        self._take_reset(time_boot_ms, step, p, "counter" if counter else "step")
+
+    def _take_reset(
+        self, time_boot_ms: int, step: list[float], p: list[float] | None, source: str
+    ) -> None:
+        """Subtract ``step`` from this sample's position ``p`` (None: it was already flown)
+        and from every later one; the observer's p̂ follows the corrected position, so it
+        does not jump."""
+        for i in range(3):
             self.offset[i] += step[i]
-            p[i] -= step[i]
-        self.resets.append(
-            EstimateReset(
-                time_boot_ms, (step[0], step[1], step[2]), "counter" if counter else "step"
-            )
-        )
+            if p is not None:
+                p[i] -= step[i]
+        last = self._last
+        if p is None and last is not None:  # the next innovation is against it, corrected
+            t, v = last
+            self._last = (t, (v[0] - step[0], v[1] - step[1], v[2] - step[2], v[3], v[4], v[5]))
+        self.resets.append(EstimateReset(time_boot_ms, (step[0], step[1], step[2]), source))
 
     def _observe(self, p: list[float], v: tuple[float, float, float], dt: float) -> None:
         """One step of the consistency observer (semi-implicit Euler: stable for

@@ -108,6 +108,10 @@ class RateWatch:
         self._watching = False
         self._task: asyncio.Task[None] | None = None
         self._next_allowed = 0.0
+        self._max_fruitless = settings.max_fruitless_reasserts
+        self._fruitless = 0
+        """re-asserts in a row without a healthy period after them"""
+        self._gave_up = False
         self._timer: asyncio.TimerHandle | None = None
         self._probe = heartbeat_request(commands.endpoint)
         self._probed = False
@@ -227,17 +231,32 @@ class RateWatch:
         ]
         elapsed = t - self._window_start
         if elapsed >= self.period_s:
+            slow: list[str] = []
             if not self._window_unsure:
                 least = self.low_rate_fraction * self.rate_hz * elapsed
-                reasons += [
+                slow = [
                     f"{s.name} at {s.window_samples / elapsed:.1f} Hz over {elapsed:.1f} s"
                     for s in self._streams.values()
                     if s.window_samples + self._window_lost < least
                 ]
+            if not slow and not reasons and self._task is None:
+                self._fruitless = 0  # a healthy period: the last re-assert worked
+            reasons += slow
             if elapsed > 0.0:
                 self._max_packet_hz = max(self._max_packet_hz, self._window_sent / elapsed)
             self._new_window(t)
-        if reasons and self._task is None and t >= self._next_allowed:
+        if reasons and self._task is None and t >= self._next_allowed and not self._gave_up:
+            if self._fruitless >= self._max_fruitless:
+                self._gave_up = True
+                text = (
+                    f"warning: {'; '.join(reasons)} after {self._fruitless} re-asserts in a "
+                    "row: the autopilot or its link cannot send the rate mavdq asked for; "
+                    "not asking again in this flight"
+                )
+                log.info("%s", text)
+                self._warn(text)
+                return
+            self._fruitless += 1
             self._reassert(t, "; ".join(reasons))
 
     def _arm_timer(self) -> None:

@@ -199,6 +199,13 @@ class _Outbox:
                         self._timer.cancel()
                     self._timer = loop.call_at(due, self._on_timer, loop, due)
 
+    def discard(self) -> None:
+        """Drop what is still held and its timer (the carrier closed: nothing leaves)."""
+        if self._timer is not None:
+            self._timer.cancel()
+            self._timer = None
+        self._held.clear()
+
     def _on_timer(self, loop: asyncio.AbstractEventLoop, due: float) -> None:
         self._timer = None
         # asyncio runs a timer up to its clock resolution early: it is due all the same.
@@ -412,6 +419,8 @@ class FaultyLink:
         self._receiver = callback
 
     def close(self) -> None:
+        self._up.discard()  # a held datagram must not go out on a closed transport
+        self._down.discard()
         self.inner.close()
 
     def _on_bytes(self, data: bytes) -> None:

@@ -120,6 +120,10 @@ class MavsdkVehicle:
         self._loop = asyncio.get_running_loop()
         self._unsubscribe: list[Callable[[], None]] = []
         self._last_time_boot_ms = 0
+        self._last_time_boot_arrival = 0.0
+        """when the ATTITUDE carrying ``_last_time_boot_ms`` arrived (loop time)"""
+        self._last_position_ms = 0
+        """the stamp given to the last position sample"""
         self._watch(self.telemetry.subscribe_flight_mode, "flight_mode", self.flight_mode.set)
         self._watch(self.telemetry.subscribe_armed, "armed", self.armed.set)
 
@@ -186,7 +190,9 @@ class MavsdkVehicle:
             sample = attitude_sample(
                 euler, rates, system_id=system_id, arrival=arrival, callback_ns=callback_ns
             )
-            self._last_time_boot_ms = max(self._last_time_boot_ms, sample.time_boot_ms)
+            if sample.time_boot_ms > self._last_time_boot_ms:
+                self._last_time_boot_ms = sample.time_boot_ms
+                self._last_time_boot_arrival = arrival
             loop.call_soon_threadsafe(handler, sample)
 
         handle = telemetry.subscribe_attitude_euler(callback)
@@ -196,11 +202,18 @@ class MavsdkVehicle:
         loop, telemetry, system_id = self._loop, self.telemetry, self.system_id
 
         def callback(pv: Any, _user_data: object) -> None:
+            arrival = loop.time()
+            # MAVSDK's position carries no time_boot_ms: the newest ATTITUDE's, plus the
+            # time since it arrived (never backwards), so that an ATTITUDE stall does not
+            # stamp positions 0 and then 170 ms apart (the estimate guard reads Δt).
+            elapsed_ms = int(1000.0 * (arrival - self._last_time_boot_arrival))
+            stamp = max(self._last_position_ms + 1, self._last_time_boot_ms + elapsed_ms)
+            self._last_position_ms = stamp
             sample = position_sample(
                 pv,
                 system_id=system_id,
-                time_boot_ms=self._last_time_boot_ms,
-                arrival=loop.time(),
+                time_boot_ms=stamp,
+                arrival=arrival,
             )
             loop.call_soon_threadsafe(handler, sample)
 
