@@ -131,8 +131,12 @@ class EstimateConditioner:
         self, time_boot_ms: int, p: list[float], v: tuple[float, float, float],
         prev: Values, dt: float,
     ) -> None:  # fmt: skip
-        """Innovation against the previous sample; a step beyond the gate is a reset."""
-        d = [p[i] - (prev[i] + 0.5 * (prev[3 + i] + v[i]) * dt) for i in range(3)]
+        """Innovation against the prediction; a step beyond the gate is a reset."""
+        # Predicted from the observer's smoothed p̂ rather than the previous raw sample: the
+        # innovation then carries one sample's noise, not the difference of two (σ 0.052
+        # against 0.071 m for 0.05 m of position noise), and the gate can be tighter.
+        b, p_hat = self.velocity_correction, self._p_hat
+        d = [p[i] - (p_hat[i] + (0.5 * (prev[3 + i] + v[i]) + b[i]) * dt) for i in range(3)]
         s = self.settings
         counter = self._counter_reset
         self._counter_reset = False
@@ -180,6 +184,7 @@ class EstimateConditioner:
         """One step of the consistency observer (semi-implicit Euler: stable for
         ``ω Δt`` well below 1, as any loop rate gives)."""
         if self._l2 == 0.0:
+            self._p_hat = list(p)  # no observer: the prediction starts from the sample
             return
         b, p_hat = self.velocity_correction, self._p_hat
         for i in range(3):
