@@ -19,8 +19,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from mavdq.rotations import quat_from_euler
 from mavdq.sim.physics import G, MockConfig, Plant, kernel_select, load_mock_config
-from mavdq.sim.physics.rotations import quat_from_euler
 
 CONFIG = Path(__file__).resolve().parents[1] / "configs" / "mock-x650.yaml"
 

@@ -15,8 +15,6 @@ from mavdq.control.cascade import (
     acceleration_to_thrust,
     attitude_rates,
     constrain_xy,
-    euler_from_quat,
-    quat_from_euler,
     saturate_thrust,
     thrust_to_attitude,
 )
@@ -25,6 +23,7 @@ from mavdq.control.types import RateSetpoint, Reference, VehicleState
 from mavdq.errors import UserError
 from mavdq.mission import load_mission
 from mavdq.model.channel_model import GRAVITY
+from mavdq.rotations import quat_from_euler, quat_to_euler
 from mavdq.service.flight import FlightPlan
 from mavdq.service.runner import LinkChoice, fly
 
@@ -36,7 +35,7 @@ LIMITS = {"hover_thrust": HOVER, "thrust_min": 0.08, "thrust_max": 0.95, "xy_mar
 
 def _attitude_for(acc: tuple[float, float, float], yaw: float) -> tuple[float, float, float]:
     thrust = acceleration_to_thrust(acc, HOVER, TILT, 0.08)
-    return euler_from_quat(thrust_to_attitude(thrust, yaw))
+    return quat_to_euler(thrust_to_attitude(thrust, yaw))
 
 
 def _tilt(thrust: tuple[float, float, float]) -> float:

@@ -20,6 +20,7 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
+from mavdq.rotations import Quat, quat_from_euler, quat_normalize
 from mavdq.sim.physics import G, MockConfig, Plant, kernel_select
 from mavdq.sim.physics.allocation import Allocator
 from mavdq.sim.physics.attitude_control import (
@@ -30,7 +31,6 @@ from mavdq.sim.physics.attitude_control import (
     quat_between,
 )
 from mavdq.sim.physics.rigid_body import step_body
-from mavdq.sim.physics.rotations import Quat, quat_from_euler, quat_normalize
 from mavdq.sim.physics.sensors import SensorModel
 
 _EPS = 1e-9  # Plant's _TIME_EPS

@@ -8,8 +8,8 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
+from mavdq.rotations import quat_from_euler, quat_multiply, quat_to_rotation_vector
 from mavdq.sim.physics import G, MockConfig, Plant
-from mavdq.sim.physics.rotations import quat_from_euler, quat_multiply, quat_to_rotation_vector
 
 
 def _run(plant: Plant, duration: float) -> None:

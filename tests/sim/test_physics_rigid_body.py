@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
+from mavdq.rotations import quat_rotate
 from mavdq.sim.physics.rigid_body import BodyParams, BodyState, G, level_state, step_body
-from mavdq.sim.physics.rotations import quat_rotate
 
 DT = 0.002
 X500 = BodyParams(mass=2.0, ixx=0.0217, iyy=0.0217, izz=0.04, drag_x=0.0, drag_y=0.0, drag_z=0.0)

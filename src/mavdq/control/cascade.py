@@ -42,8 +42,14 @@ from mavdq.control.frames import euler_rates, height_from_ned, lateral_angle, lo
 from mavdq.control.types import RateSetpoint, Reference, Setpoint, Vec3, VehicleState
 from mavdq.errors import UserError
 from mavdq.model.channel_model import CHANNELS, GRAVITY, ChannelName
+from mavdq.rotations import (
+    Quat,
+    quat_conjugate,
+    quat_from_euler,
+    quat_multiply,
+    quat_to_euler,
+)
 
-Quat = tuple[float, float, float, float]
 """unit quaternion (w, x, y, z), Hamilton, rotating body FRD into NED (PX4's ``q``)"""
 
 _TINY = 1e-12
@@ -196,45 +202,6 @@ class VelocityDerivative:
 # --- attitude (ControlMath::thrustToAttitude, mc_att_control) ---------------------------
 
 
-def quat_from_euler(roll: float, pitch: float, yaw: float) -> Quat:
-    """ZYX Euler angles (ATTITUDE's) → the body-to-NED quaternion."""
-    cr, sr = cos(roll / 2.0), sin(roll / 2.0)
-    cp, sp = cos(pitch / 2.0), sin(pitch / 2.0)
-    cy, sy = cos(yaw / 2.0), sin(yaw / 2.0)
-    return (
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    )
-
-
-def euler_from_quat(q: Quat) -> Vec3:
-    """Body-to-NED quaternion → ZYX Euler angles (roll, pitch, yaw), rad."""
-    w, x, y, z = q
-    s = 2.0 * (w * y - z * x)
-    return (
-        atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y)),
-        asin(1.0 if s > 1.0 else (-1.0 if s < -1.0 else s)),
-        atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)),
-    )
-
-
-def _mul(a: Quat, b: Quat) -> Quat:
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return (
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    )
-
-
-def _conj(q: Quat) -> Quat:
-    return (q[0], -q[1], -q[2], -q[3])
-
-
 def _body_z(q: Quat) -> Vec3:
     """Body z axis in NED: the third column of R(q) (PX4 ``Quatf::dcm_z``)."""
     w, x, y, z = q
@@ -319,13 +286,15 @@ def attitude_rates(q: Quat, q_sp: Quat, gains: Vec3, yaw_weight: float) -> Vec3:
     if abs(reduced[1]) > 1.0 - 1e-5 or abs(reduced[2]) > 1.0 - 1e-5:
         reduced = q_sp  # thrust axes opposite: full attitude control decides
     else:
-        reduced = _mul(reduced, q)
-    mix = _mul(_conj(reduced), q_sp)
+        reduced = quat_multiply(reduced, q)
+    mix = quat_multiply(quat_conjugate(reduced), q_sp)
     mw, mz = (mix[0], mix[3]) if mix[0] >= 0.0 else (-mix[0], -mix[3])
     mw = 1.0 if mw > 1.0 else mw
     mz = 1.0 if mz > 1.0 else (-1.0 if mz < -1.0 else mz)
-    target = _mul(reduced, (cos(yaw_weight * acos(mw)), 0.0, 0.0, sin(yaw_weight * asin(mz))))
-    ew, ex, ey, ez = _mul(_conj(q), target)
+    target = quat_multiply(
+        reduced, (cos(yaw_weight * acos(mw)), 0.0, 0.0, sin(yaw_weight * asin(mz)))
+    )
+    ew, ex, ey, ez = quat_multiply(quat_conjugate(q), target)
     k = 2.0 if ew >= 0.0 else -2.0
     yaw_gain = gains[2] / yaw_weight if yaw_weight > 1e-4 else gains[2]
     return (k * ex * gains[0], k * ey * gains[1], k * ez * yaw_gain)
@@ -593,7 +562,7 @@ class CascadeController:
     ) -> ControllerStatus:
         """The tick for the flight log, in the paper's channel frames (see :meth:`status`)."""
         roll, pitch, yaw = state.euler
-        roll_sp, pitch_sp, yaw_sp = euler_from_quat(q_sp)
+        roll_sp, pitch_sp, yaw_sp = quat_to_euler(q_sp)
         roll_dot, pitch_dot, yaw_dot = euler_rates(state.body_rates, roll, pitch)
         cmd_roll_dot, cmd_pitch_dot, cmd_yaw_dot = euler_rates(rates, roll, pitch)
         c, s = cos(yaw), sin(yaw)

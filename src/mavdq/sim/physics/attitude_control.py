@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import math
 
+from mavdq.rotations import Quat, Vec3, quat_multiply
 from mavdq.sim.physics.params import AttitudeControl
-from mavdq.sim.physics.rotations import Quat, Vec3, quat_multiply
 
 _mul = quat_multiply  # the reference form the unrolled update below inlines
 

@@ -29,6 +29,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from mavdq.rotations import Quat, Vec3, quat_to_euler
 from mavdq.sim.physics.allocation import (
     NO_SATURATION,
     Allocator,
@@ -50,7 +51,6 @@ from mavdq.sim.physics.motors import MotorLag, RotorForces
 from mavdq.sim.physics.params import MockConfig
 from mavdq.sim.physics.rate_control import I_FACTOR_RATE, RateController
 from mavdq.sim.physics.rigid_body import BodyParams, BodyState, G, level_state
-from mavdq.sim.physics.rotations import Quat, Vec3, quat_to_euler
 from mavdq.sim.physics.sensors import Kinematics, SensorModel
 from mavdq.sim.physics.state import PlantState
 

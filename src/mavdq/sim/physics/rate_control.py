@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import math
 
+from mavdq.rotations import Vec3
 from mavdq.sim.physics.allocation import NO_SATURATION, Saturation
 from mavdq.sim.physics.params import RateControl
-from mavdq.sim.physics.rotations import Vec3
 
 I_FACTOR_RATE = math.radians(400.0)  # PX4 RateControl::updateIntegral
 

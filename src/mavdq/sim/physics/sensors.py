@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 
+from mavdq.rotations import Quat, Vec3, quat_to_euler
 from mavdq.sim.physics.allocation import Motors4
 from mavdq.sim.physics.params import Sensors
-from mavdq.sim.physics.rotations import Quat, Vec3, quat_to_euler
 from mavdq.sim.physics.state import PlantState
 
 Kinematics = tuple[Vec3, Vec3, Quat, Vec3, Vec3]

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from mavdq.sim.physics.rotations import Quat, Vec3
+from mavdq.rotations import Quat, Vec3
 
 
 class PlantState(NamedTuple):

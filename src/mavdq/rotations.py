@@ -1,5 +1,8 @@
 """Quaternion helpers on plain floats (Hamilton, ``(w, x, y, z)``, body FRD -> NED).
 
+Pure math shared by the mock's plant and the controllers (the cascade's attitude loop), so
+that neither imports the other.
+
 Plain tuples and the ``math`` module, not numpy: one numpy op on a 3-vector costs
 about a microsecond, and the plant's whole physics step has a 10 µs budget.
 """
