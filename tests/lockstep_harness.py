@@ -33,6 +33,7 @@ from mavdq.service.runner import LinkChoice, fly
 from mavdq.sim.autopilot import build_autopilot
 from mavdq.sim.faults import FaultModel, FaultProfile, FaultyLink, message_id
 from mavdq.sim.lockstep import LockstepMock
+from short_missions import hover_mission, write_mission
 
 REPO = Path(__file__).resolve().parents[1]
 X650 = REPO / "configs" / "x650.yaml"
@@ -130,26 +131,8 @@ def preflight_lockstep(
 
 def write_short_hover(tmp_path: Path, hover_s: float = 3.0, height_m: float = 0.6) -> Path:
     """Take-off to ``height_m`` over 2 s, then hover ``hover_s``: a flight of a few seconds."""
-    mission = {
-        "name": "hover_lossy",
-        "description": f"take-off {height_m:g} m over 2 s, hover {hover_s:g} s",
-        "config": str(X650),
-        "takeoff": {"height_m": height_m, "duration_s": 2.0, "settle_s": 1.0},
-        "phases": [
-            {
-                "name": "hover",
-                "kind": "hover",
-                "at": {"north": 0.0, "east": 0.0, "height": height_m},
-                "yaw_deg": 0.0,
-                "duration_s": hover_s,
-                "settle_s": min(1.5, hover_s / 2),
-            }
-        ],
-        "criteria": {"steady_max_abs": {"x": 0.15, "y": 0.10, "z": 0.05, "yaw_deg": 2.0}},
-    }
-    path = tmp_path / "hover_lossy.yaml"
-    path.write_text(yaml.safe_dump(mission, sort_keys=False))
-    return path
+    mission = hover_mission(X650, name="hover_lossy", hover_s=hover_s, height_m=height_m)
+    return write_mission(tmp_path, mission)
 
 
 class _Quiet:

@@ -50,6 +50,32 @@ def write_mission(folder: Path, mission: dict[str, Any]) -> Path:
     return path
 
 
+def hover_mission(
+    config: str | Path,
+    *,
+    name: str = "hover_short",
+    hover_s: float = 3.0,
+    height_m: float = 0.6,
+    settle_s: float | None = None,
+    bounds: dict[str, float] | None = None,
+) -> dict[str, Any]:
+    """Take-off to ``height_m`` over 2 s (+1 s settle), then hover ``hover_s`` on ``config``:
+    the short hover every harness flies (settle ``min(1.5, hover_s / 2)`` unless given)."""
+    return {
+        "name": name,
+        "description": f"take-off {height_m:g} m over 2 s, hover {hover_s:g} s",
+        "config": str(config),
+        "takeoff": {**TAKEOFF, "height_m": height_m},
+        "phases": [
+            {"name": "hover", "kind": "hover",
+             "at": {"north": 0.0, "east": 0.0, "height": height_m}, "yaw_deg": 0.0,
+             "duration_s": hover_s,
+             "settle_s": min(1.5, hover_s / 2) if settle_s is None else settle_s},
+        ],
+        "criteria": {"steady_max_abs": bounds or CRITERIA["steady_max_abs"]},
+    }  # fmt: skip
+
+
 def write_short_hover(folder: Path) -> Path:
     return write_mission(folder, SHORT_HOVER)
 

@@ -15,6 +15,7 @@ import yaml
 from mavdq.sim import process
 from mavdq.sim.process import free_port
 from mavdq.sim.process import stop_sim as stop
+from short_missions import hover_mission, write_mission
 
 __all__ = ["fly", "free_port", "start_sim", "stop", "write_short_hover"]
 
@@ -50,26 +51,7 @@ def write_short_hover(tmp_path: Path) -> Path:
     config["failsafe"]["telemetry_timeout_s"] = WALL_CLOCK_TELEMETRY_TIMEOUT_S
     config_path = tmp_path / "x650-wall-clock.yaml"
     config_path.write_text(yaml.safe_dump(config, sort_keys=False))
-    mission = {
-        "name": "hover_short",
-        "description": "take-off 0.6 m over 2 s, hover 6 s",
-        "config": str(config_path),
-        "takeoff": {"height_m": 0.6, "duration_s": 2.0, "settle_s": 1.0},
-        "phases": [
-            {
-                "name": "hover",
-                "kind": "hover",
-                "at": {"north": 0.0, "east": 0.0, "height": 0.6},
-                "yaw_deg": 0.0,
-                "duration_s": 6.0,
-                "settle_s": 3.0,
-            }
-        ],
-        "criteria": {"steady_max_abs": {"x": 0.15, "y": 0.10, "z": 0.05, "yaw_deg": 2.0}},
-    }
-    path = tmp_path / "hover_short.yaml"
-    path.write_text(yaml.safe_dump(mission, sort_keys=False))
-    return path
+    return write_mission(tmp_path, hover_mission(config_path, hover_s=6.0, settle_s=3.0))
 
 
 def fly(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:

@@ -23,6 +23,7 @@ from pymavlink.dialects.v20 import all as mavlink
 
 from mavdq.sim.faults import FaultModel, FaultyLink, LinkMonitor, RelayThread
 from mavdq.sim.process import READY_PREFIX
+from short_missions import hover_mission, write_mission
 
 REPO = Path(__file__).resolve().parents[2]
 X650 = REPO / "configs" / "x650.yaml"
@@ -66,26 +67,8 @@ def write_hover(
     """Take-off to ``height_m`` over 2 s, then hover ``hover_s``: short flights (on
     ``write_config``'s x650 unless ``config`` is given)."""
     config = config or write_config(tmp_path, "x650-wall-clock.yaml")
-    mission = {
-        "name": "hover_short",
-        "description": f"take-off {height_m:g} m over 2 s, hover {hover_s:g} s",
-        "config": str(config),
-        "takeoff": {"height_m": height_m, "duration_s": 2.0, "settle_s": 1.0},
-        "phases": [
-            {
-                "name": "hover",
-                "kind": "hover",
-                "at": {"north": 0.0, "east": 0.0, "height": height_m},
-                "yaw_deg": 0.0,
-                "duration_s": hover_s,
-                "settle_s": min(1.5, hover_s / 2),
-            }
-        ],
-        "criteria": {"steady_max_abs": bounds or {"x": 0.15, "y": 0.10, "z": 0.05, "yaw_deg": 2.0}},
-    }
-    path = tmp_path / "hover_short.yaml"
-    path.write_text(yaml.safe_dump(mission, sort_keys=False))
-    return path
+    mission = hover_mission(config, hover_s=hover_s, height_m=height_m, bounds=bounds)
+    return write_mission(tmp_path, mission)
 
 
 def write_autopilot_config(tmp_path: Path, autopilot: str = "px4", **flavour: Any) -> Path:
