@@ -55,6 +55,10 @@ class FlightBackend(Protocol):
     """where the flight goes, for the person watching (a URL, "built-in mock (px4)")"""
     tilt_compensation_by_controller: bool
     """after :meth:`connect`: whether the controller divides thrust by cos φ cos θ"""
+    positions_timed_by_autopilot: bool
+    """whether each position sample carries the autopilot's own ``time_boot_ms``: the
+    estimate guard (:mod:`mavdq.service.estimate`) integrates over those times and runs
+    only where they are the autopilot's"""
 
     async def connect(self) -> Target:
         """Wait for the autopilot (``link.target_timeout_s``); LinkError when none comes."""

@@ -67,7 +67,7 @@ class EstimateConditioner:
         self.velocity_correction = [0.0, 0.0, 0.0]
         """``b̂``: added to the reported velocity"""
         self.max_velocity_correction = 0.0
-        """the largest horizontal ``|b̂|`` so far, m/s (for the report)"""
+        """the largest ``|b̂|`` so far (all three axes), m/s (for the report)"""
         self._last: tuple[int, Values] | None = None
         """the previous sample's time and *corrected* values"""
         self._p_hat = [0.0, 0.0, 0.0]
@@ -192,9 +192,9 @@ class EstimateConditioner:
             e = p[i] - p_hat[i]
             p_hat[i] += self._l1 * dt * e
             b[i] += self._l2 * dt * e
-        horizontal = math.hypot(b[0], b[1])
-        if horizontal > self.max_velocity_correction:
-            self.max_velocity_correction = horizontal
+        size = math.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
+        if size > self.max_velocity_correction:
+            self.max_velocity_correction = size
 
     def counts(self) -> dict[str, object]:
         """For the report: the resets and how far the velocity had to be corrected."""

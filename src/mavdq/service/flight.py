@@ -154,7 +154,7 @@ class Flight:
             target.system,
             plan.config.samples,
             target_component=target.component,
-            estimate=plan.config.estimate,
+            estimate=plan.config.estimate if backend.positions_timed_by_autopilot else None,
         )
         recorder = FlightRecorder(
             plan.log_dir / "flight.csv" if plan.logs else None,

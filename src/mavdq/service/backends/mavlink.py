@@ -55,6 +55,7 @@ class MavlinkBackend:
         self.torque_sink = torque_sink
         self.name = endpoint.name
         self.tilt_compensation_by_controller = True
+        self.positions_timed_by_autopilot = True
         self._profile: AutopilotProfile | None = None
         self._watch: LinkWatch | None = None
         self._rates: RateWatch | None = None

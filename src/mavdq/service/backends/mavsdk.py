@@ -97,6 +97,11 @@ class MavsdkBackend:
     """A flight over one :class:`MavsdkVehicle`, opened by :meth:`connect`."""
 
     tilt_compensation_by_controller = Px4Profile.tilt_compensation_by_controller
+    positions_timed_by_autopilot = False
+    """MAVSDK drops LOCAL_POSITION_NED's time_boot_ms: a local stamp is all there is, and
+    under load MAVSDK hands queued positions over in bursts 1 ms apart. The estimate
+    guard's observer read those as fast climbs (a hover held 0.26 m low with both cores
+    busy), so this backend flies on positions as reported."""
 
     def __init__(
         self,
