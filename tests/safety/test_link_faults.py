@@ -755,12 +755,18 @@ def test_a_5_s_cut_hands_the_vehicle_to_the_px4_fallback(tmp_path: Path) -> None
     assert _has(report, "link lost: no HEARTBEAT from the autopilot for 3 s")
     assert not _has(report, "landing failed")
     _, messages = check_logs(flight_dir(tmp_path), report)
-    # Commanding stopped at the loss, within link_loss_s of the last sample before the
-    # cut, and nothing else was commanded: no land, no mode change (only the late
-    # HEARTBEAT was asked for, MAV_CMD_REQUEST_MESSAGE).
+    # Commanding stopped link_loss_s (3 s) after the autopilot's last HEARTBEAT before the
+    # cut, not before it (the watchdog times from that beat, which can be up to a 1 Hz
+    # period older than the last ATTITUDE), and nothing else was commanded: no land, no
+    # mode change (only the late HEARTBEAT was asked for, MAV_CMD_REQUEST_MESSAGE).
     heard = [m._timestamp for m in messages if m.get_type() == "ATTITUDE"]
+    beats = [
+        m._timestamp
+        for m in messages
+        if m.get_type() == "HEARTBEAT" and not from_mavdq(m) and m._timestamp <= heard[-1] + 1.5
+    ]
     sent = [m._timestamp for m in messages if m.get_type() == "SET_ATTITUDE_TARGET"]
-    assert 2.0 < sent[-1] - heard[-1] < 3.3, sent[-1] - heard[-1]
+    assert 2.9 < sent[-1] - beats[-1] < 3.8, (sent[-1] - beats[-1], sent[-1] - heard[-1])
     late = [m for m in messages if m.get_type() == "COMMAND_LONG" and m._timestamp > heard[-1]]
     assert all((m.command, m.param1) == (mavlink.MAV_CMD_REQUEST_MESSAGE, HEARTBEAT) for m in late)
     assert mavlink.MAV_CMD_NAV_LAND not in relay.monitor.commands
