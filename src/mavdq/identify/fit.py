@@ -246,7 +246,7 @@ def fit_rate_channel(
 
     def residuals(theta: Array, delay: float) -> Array:
         sim = simulate_lag(u + theta[1], math.exp(theta[0]), delay, dt, w0)
-        return (sim - omega)[fit_mask]
+        return np.asarray((sim - omega)[fit_mask], dtype=float)
 
     best: tuple[float, int, Array] | None = None
     x0 = np.array([math.log(0.1), 0.0])
@@ -303,7 +303,8 @@ def fit_rate_channel(
 
 def _covariance(jac: Array, sigma2: float) -> Array | None:
     try:
-        return np.asarray(np.linalg.inv(jac.T @ jac), dtype=float) * sigma2
+        covariance: Array = np.asarray(np.linalg.inv(jac.T @ jac), dtype=float) * sigma2
+        return covariance
     except np.linalg.LinAlgError:
         return None
 

@@ -63,8 +63,7 @@ def _type_name(param_type: int) -> str:
 
 def decode_value(raw: bytes, param_type: int, encoding: ParamEncoding) -> float | int:
     """The parameter's value from the 4 raw bytes of ``param_value``."""
-    as_float: float
-    (as_float,) = _FLOAT.unpack(raw)
+    as_float = float(_FLOAT.unpack(raw)[0])
     if param_type == mavlink.MAV_PARAM_TYPE_REAL32:
         return as_float
     if param_type not in _INT_TYPES:
@@ -99,7 +98,7 @@ def encode_value(name: str, value: float, param_type: int, encoding: ParamEncodi
     if _FLOAT.pack(as_float) != raw:
         # A signalling-NaN bit pattern: pymavlink's float packing would alter it.
         raise ParamError(f"{name}: {integer} cannot travel bytewise through pymavlink")
-    return as_float
+    return float(as_float)
 
 
 def raw_param_bytes(msg: Message) -> bytes:

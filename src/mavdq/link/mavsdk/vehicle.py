@@ -93,7 +93,7 @@ class Watched(Generic[T]):
         entry = (predicate, asyncio.get_running_loop().create_future())
         self._waiters.append(entry)
         try:
-            return await asyncio.wait_for(entry[1], timeout_s)
+            return bool(await asyncio.wait_for(entry[1], timeout_s))
         except TimeoutError:
             return False
         finally:
