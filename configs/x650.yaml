@@ -58,6 +58,28 @@ limits:
 # bias, a CG offset), which the channels' own compensators cannot (DESIGN §3).
 extended:
   f_o: 1.5              # rad/s; delay margin and noise bound it (mavdq analyze, docs/extended.md)
+# mavdq identify (without --log): the identification flight. Per channel a doublet train,
+# a rest, a multisine, a rest, added to that channel's input while the controller holds the
+# hover (docs/identify.md). Amplitudes in the channel's input: rad/s of pitch/roll rate for
+# x/y, rad/s of yaw rate, normalised thrust for z. Flown on the mock they stay within 6°
+# of tilt and 0.2 m of the hover point; the limits end the excitation (plain hover) if not.
+excitation:
+  hover_height_m: 1.5
+  takeoff_s: 3.0
+  settle_s: 3.0
+  rest_s: 2.0
+  doublets: 4
+  doublet_gap_s: 1.0
+  multisine_s: 10.0
+  multisine_band_hz: [0.3, 4.0]
+  multisine_tones: 12
+  multisine_fade_s: 1.0
+  channels:
+    x:   {doublet_amplitude: 0.6, doublet_width_s: 0.15, multisine_amplitude: 0.5}
+    y:   {doublet_amplitude: 0.6, doublet_width_s: 0.15, multisine_amplitude: 0.5}
+    yaw: {doublet_amplitude: 0.6, doublet_width_s: 0.5, multisine_amplitude: 0.6}
+    z:   {doublet_amplitude: 0.06, doublet_width_s: 0.3, multisine_amplitude: 0.05}
+  limits: {tilt_deg: 10.0, offset_m: 0.5, yaw_offset_deg: 30.0}
 # --controller cascade: a PX4-style baseline (docs/cascade.md), position P -> velocity PID
 # -> thrust vector and tilt -> attitude P -> body rates. Every gain is PX4's default
 # (PX4-Autopilot src/modules/mc_pos_control/multicopter_position_control_gain_params.yaml,

@@ -204,8 +204,10 @@ def fly_scenario(
     config: ControllerConfig | None = None,
     controller: str = "paper",
     seed: int = 0,
+    plant_config: Path | None = None,
 ) -> dict[str, Any]:
-    """``mavdq fly MISSION --scenario SCENARIO`` on the PX4 mock, no logs: its report."""
+    """``mavdq fly MISSION --scenario SCENARIO`` on the PX4 mock, no logs: its report.
+    ``plant_config``: another plant than configs/mock-x650.yaml (a variant)."""
     plan = FlightPlan(
         mission=load_mission(mission),
         mission_path=str(mission),
@@ -217,8 +219,18 @@ def fly_scenario(
         controller=controller,
         logs=False,
     )
-    link = LinkChoice(url=None, mock_scenario=scenario, mock_seed=seed)
-    return fly(plan, link, _Quiet()).report
+    return fly(plan, mock_link(scenario, seed, plant_config), _Quiet()).report
+
+
+def mock_link(scenario: str, seed: int, plant_config: Path | None = None) -> LinkChoice:
+    """The built-in PX4 mock in ``scenario``, on ``plant_config``'s plant if given."""
+    if plant_config is None:
+        return LinkChoice(url=None, mock_scenario=scenario, mock_seed=seed)
+
+    def build() -> Any:
+        return build_autopilot("px4", scenario, seed, plant_config=plant_config)
+
+    return LinkChoice(url=None, mock_scenario=scenario, mock_seed=seed, mock_builder=build)
 
 
 class RequestLog(logging.Handler):

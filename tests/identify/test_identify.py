@@ -89,7 +89,10 @@ def test_refuses_an_input_that_never_moved_and_a_poor_fit() -> None:
 
 REPO = Path(__file__).resolve().parents[2]
 X650 = REPO / "configs" / "x650.yaml"
-MOCK_TAU_S = 0.049  # configs/mock-x650.yaml: tau 0.049 s behind 37.5-39.4 ms (+2 ms telemetry)
+# configs/mock-x650.yaml: tau 0.049 s behind 37.5-39.4 ms (+2 ms telemetry), the step figure
+# with a free gain; in the design's unity-gain form the same rate loop is tau 0.041 s behind
+# 44 ms (test_identify_flight.py): both add up to the same total lag.
+MOCK_TAU_S = 0.049
 MOCK_DELAY_S = 0.0395
 MOCK_HOVER = 0.574  # configs/mock-x650.yaml: true hover thrust
 
@@ -173,7 +176,7 @@ def test_mock_flight_gives_a_valid_config_with_the_true_hover_thrust(identified:
     assert config.channels.z.model.hover_thrust == pytest.approx(MOCK_HOVER, rel=0.03)
     base = load_controller_config(X650)
     assert config.channels.x.K == base.channels.x.K  # the gains are the input's
-    assert "# Identified by `mavdq identify --log`" in identified.read_text()
+    assert "# Identified by `mavdq identify` from" in identified.read_text()
     assert main(["analyze", str(identified)]) == 0
 
 
@@ -185,19 +188,6 @@ def test_mock_rate_loop_total_lag_matches_its_measured_figure(flown: Path) -> No
         assert fit.accepted, fit.summary()
         total = fit.param("tau").value + fit.delay_s
         assert total == pytest.approx(MOCK_TAU_S + MOCK_DELAY_S, rel=0.10), fit.summary()
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="closed-loop raw steps on the mock fit tau ≈ 0.040 s behind ≈ 47 ms, not the "
-    "open-loop step figure 0.049 s behind ≈ 40 ms of configs/mock-x650.yaml: its rate loop "
-    "overshoots ~10 %, which a first-order fit turns into a shorter lag and a longer delay "
-    "(needs the excitation flight of `mavdq identify`, not built yet)",
-)
-def test_mock_rate_loop_tau_matches_its_measured_figure(identified: Path) -> None:
-    model = _model(identified)
-    for ch in ("x", "y"):
-        assert model[ch]["tau"] == pytest.approx(MOCK_TAU_S, rel=0.10)
 
 
 def test_identify_twice_gives_the_same_config(

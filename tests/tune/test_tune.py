@@ -29,6 +29,8 @@ HOVER = REPO / "missions" / "hover.yaml"
 COARSE = ["--f-grid", "1,2,4,6"]  # few rows: a run in about a second
 
 RATE_RULE = 4 * 0.04  # docs/gain-design.md: 4 x the rate loop's 40 ms
+TUNE_RULE = 3 * 0.04  # mavdq tune's default: 3 x the delay (40 ms where none is identified)
+NOISE_BUDGET = {"x": 12.0, "y": 12.0, "yaw": 12.0, "z": 2.0}  # tune's default --noise-max
 YAW_RULE = 2 * 0.14  # 2 x yaw's 140 ms
 
 
@@ -80,21 +82,27 @@ def test_defaults_reproduce_x650s_gains(tuned: tuple[Path, str], x650: Controlle
         assert _same_poles(_poles(config, ch), asked), ch
 
 
-def test_defaults_take_the_largest_f_the_delay_rule_allows_on_the_fine_grid(
+def test_defaults_take_the_largest_f_the_rules_allow_on_the_fine_grid(
     tuned: tuple[Path, str], x650: ControllerConfig
 ) -> None:
-    """On the default grid (0.5..20 by 0.5) the rule gives f = 6.5, 6.5, 4, 5, not x650's
-    4, 4, 3, 4: docs/gain-design.md applied it to the f of its table only (below). Each
-    chosen f keeps the margin; the next f of the grid does not."""
+    """On the default grid (0.5..20 by 0.5) the rules give f = 6.5, 6.5, 4, 5, not x650's
+    4, 4, 3, 4: docs/gain-design.md applied its rule to the f of its table only (below).
+    Each chosen f keeps the delay margin (3 x 40 ms; yaw 2 x 140 ms) and the noise budget;
+    the next f of the grid breaks one of them (x, y, z: the noise budget; yaw: the margin)."""
     config = load_controller_config(tuned[0])
     models = channel_models(config)
     chosen = {ch: getattr(config.channels, ch).f for ch in CHANNELS}
     assert chosen == {"x": 6.5, "y": 6.5, "yaw": 4.0, "z": 5.0}
     for ch, f in chosen.items():
         K = np.asarray(getattr(config.channels, ch).K)
-        rule = YAW_RULE if ch == "yaw" else RATE_RULE
+        rule = YAW_RULE if ch == "yaw" else TUNE_RULE
         assert delay_margin(models[ch], K, f) >= rule, ch
-        assert delay_margin(models[ch], K, f + 0.5) < rule, ch
+        assert design.noise_gain(models[ch], K, f) <= NOISE_BUDGET[ch], ch
+        next_margin = delay_margin(models[ch], K, f + 0.5)
+        next_noise = design.noise_gain(models[ch], K, f + 0.5)
+        assert next_margin < rule or next_noise > NOISE_BUDGET[ch], ch
+        if ch == "yaw":
+            assert next_margin < rule
 
 
 def test_on_the_grid_of_gain_design_md_the_rule_gives_x650s_f_except_yaw(
@@ -387,3 +395,46 @@ def test_tune_never_overwrites_its_input(
     assert main(["tune", str(config), "--out", str(config)]) == 2
     assert "tune never overwrites its input" in capsys.readouterr().err
     assert config.read_text() == X650.read_text()
+
+
+# --- identified delays ---------------------------------------------------------------------
+
+
+def _slow_config(tmp_path: Path) -> Path:
+    """x650 with a slow, late rate loop, as `mavdq identify` writes it (model.delay_s)."""
+    text = X650.read_text()
+    for old in ("tau: 0.05}",):
+        assert text.count(old) == 2
+        text = text.replace(old, "tau: 0.08, delay_s: 0.065}")
+    path = tmp_path / "slow.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_the_identified_delay_is_the_one_the_rule_multiplies(tmp_path: Path) -> None:
+    slow = _slow_config(tmp_path)
+    code, stdout = _tune(str(slow), "--out", str(tmp_path / "out.yaml"))
+    assert code == 0, stdout
+    assert "margin ≥ 3 × 65 ms" in stdout  # x and y: their model.delay_s, not 40 ms
+    assert "margin ≥ 3 × 40 ms" in stdout  # z: none identified, DESIGN §7's figure
+    # At the default bandwidth (1.5 rad/s) no f keeps 195 ms: lowered, and said so.
+    assert "x: bandwidth lowered from the default 1.5 to 1.35 rad/s" in stdout
+    config = load_controller_config(tmp_path / "out.yaml")
+    models = channel_models(config)
+    K = np.asarray(config.channels.x.K)
+    assert delay_margin(models["x"], K, config.channels.x.f) >= 3 * 0.065
+    assert "x: bandwidth 1.35 rad/s (the default 1.5 lowered" in (tmp_path / "out.yaml").read_text()
+
+
+def test_a_bandwidth_the_user_asked_for_is_never_lowered(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    slow = _slow_config(tmp_path)
+    assert (
+        main(["tune", str(slow), "--bandwidth", "xy=1.5", "--out", str(tmp_path / "o.yaml")]) == 2
+    )
+    err = capsys.readouterr().err
+    assert "channel x: no f in 0.5..20 rad/s keeps a delay margin of 3 x 65 ms = 195 ms" in err
+    assert not (tmp_path / "o.yaml").exists()
+    code, _ = _tune(str(slow), "--delay", "0.04", "--out", str(tmp_path / "o.yaml"))
+    assert code == 0  # --delay wins over the identified one: 3 x 40 ms is met at 1.5 rad/s

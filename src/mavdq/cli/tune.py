@@ -29,6 +29,17 @@ CHANNEL_NAMES = ("x", "y", "yaw", "z")
 CHANNEL_ALIASES = {"xy": ("x", "y")}
 CASCADE_NAMES = ("xy", "z")
 DEFAULT_GRID = "0.5:20:0.5"
+BANDWIDTH_STEP = 0.9
+"""a default bandwidth the rules cannot be kept at is lowered by this factor at a time ..."""
+MIN_BANDWIDTH_SHARE = 0.5
+"""... down to this share of it"""
+DEFAULT_NOISE_MAX = "x=12,y=12,yaw=12,z=2"
+"""The noise budget f is chosen under where ``--noise-max`` does not name the channel: the
+peak gain from position (yaw angle) noise to the channel's input, (rad/s)/m for x and y,
+(rad/s)/rad for yaw, thrust/m for z. A short identified delay alone would let the delay
+rule pick f at the top of the grid (20 rad/s: 465 (rad/s)/m, so 5 mm of position noise
+became 2 rad/s of rate command); these keep configs/x650.yaml's own choices (9.9, 7.2,
+1.1) inside."""
 
 SPEC_HELP = (
     "VALUE for every channel, or CH=VALUE[,CH=VALUE...] with CH one of x, y, xy (both), yaw, "
@@ -83,16 +94,17 @@ def register(subparsers: Subparsers) -> None:
     design.add_argument("--r", metavar="SPEC", help="lqr: weight on u, > 0; VALUE or CH=VALUE,...")
     robust = parser.add_argument_group("robust filter bandwidths f_i, f_o")
     robust.add_argument(
-        "--delay", type=float, default=0.04, metavar="S",
-        help="rate loop's delay, s (DESIGN §7: 40 ms); default 0.04",
+        "--delay", type=float, default=None, metavar="S",
+        help="x, y and z's delay, s; default: each channel's model.delay_s (what mavdq "
+        "identify measured), else DESIGN §7's 40 ms",
     )  # fmt: skip
     robust.add_argument(
-        "--delay-multiple", type=float, default=4.0, metavar="M",
-        help="x, y, z keep a delay margin of M x --delay; default 4",
+        "--delay-multiple", type=float, default=3.0, metavar="M",
+        help="x, y, z keep a delay margin of M x --delay; default 3",
     )  # fmt: skip
     robust.add_argument(
-        "--yaw-delay", type=float, default=0.14, metavar="S",
-        help="yaw's delay, s (DESIGN §7: 140 ms); default 0.14",
+        "--yaw-delay", type=float, default=None, metavar="S",
+        help="yaw's delay, s; default: yaw's model.delay_s, else DESIGN §7's 140 ms",
     )  # fmt: skip
     robust.add_argument(
         "--yaw-delay-multiple", type=float, default=2.0, metavar="M",
@@ -105,7 +117,7 @@ def register(subparsers: Subparsers) -> None:
     robust.add_argument(
         "--noise-max", metavar="SPEC",
         help="also keep each channel's noise gain at most this (u per unit of e_1); "
-        "same syntax as --bandwidth; default none",
+        f"same syntax as --bandwidth; a channel it does not name keeps {DEFAULT_NOISE_MAX}'s",
     )  # fmt: skip
     robust.add_argument(
         "--fo-noise-max", type=float, metavar="G",
@@ -234,11 +246,27 @@ class ChannelDesign:
     choice: FChoice
     delay: float
     multiple: float
+    bandwidth_lowered: tuple[float, float] | None = None
+    """(default, used) when the default bandwidth was lowered to keep the rules"""
 
     @property
     def f(self) -> float:
         assert self.choice.f is not None
         return self.choice.f
+
+
+def channel_delay(args: argparse.Namespace, config: ControllerConfig, ch: ChannelName) -> float:
+    """The delay ``ch``'s margin rule multiplies: the option, else the config's identified
+    ``model.delay_s``, else DESIGN §7's figure for SITL (40 ms; yaw 140 ms)."""
+    from mavdq.tune.design import DEFAULT_DELAY_S, DEFAULT_YAW_DELAY_S
+
+    given = args.yaw_delay if ch == "yaw" else args.delay
+    if given is not None:
+        return float(given)
+    identified = getattr(getattr(config.channels, ch).model, "delay_s", None)
+    if identified is not None:
+        return float(identified)
+    return DEFAULT_YAW_DELAY_S if ch == "yaw" else DEFAULT_DELAY_S
 
 
 def _same_model(one: ChannelModel, other: ChannelModel) -> bool:
@@ -262,7 +290,8 @@ def _design_channels(
     from mavdq.tune import design
 
     bandwidth: dict[str, float] = {str(ch): w for ch, w in design.DEFAULT_BANDWIDTH.items()}
-    bandwidth.update(parse_numbers("--bandwidth", args.bandwidth, CHANNEL_NAMES))
+    given_bandwidth = parse_numbers("--bandwidth", args.bandwidth, CHANNEL_NAMES)
+    bandwidth.update(given_bandwidth)
     explicit_damping: set[str] = set()
     damping_spec = (
         parse_spec("--damping", args.damping, CHANNEL_NAMES, explicit_damping)
@@ -272,7 +301,10 @@ def _design_channels(
     attitude = parse_numbers("--attitude-pole", args.attitude_pole, ("x", "y"))
     q = parse_weights("--q", args.q)
     r = parse_numbers("--r", args.r, CHANNEL_NAMES)
-    noise_max = parse_numbers("--noise-max", args.noise_max, CHANNEL_NAMES)
+    noise_max = {
+        **parse_numbers("--noise-max", DEFAULT_NOISE_MAX, CHANNEL_NAMES),
+        **parse_numbers("--noise-max", args.noise_max, CHANNEL_NAMES),
+    }
     if args.method == "place" and (args.q or args.r):
         raise UserError("--q and --r are LQR weights: give them with --method lqr")
     if args.method == "lqr" and (args.bandwidth or args.damping or args.attitude_pole):
@@ -281,49 +313,61 @@ def _design_channels(
     designs: dict[ChannelName, ChannelDesign] = {}
     for ch in CHANNELS:
         model = models[ch]
-        try:
-            if args.method == "place":
-                zeta: float | None = None
-                if ch in damping_spec and (ch in explicit_damping or design.has_pair(model)):
-                    label = f"--damping {ch}" if ch in explicit_damping else "--damping"
-                    zeta = parse_number(label, damping_spec[ch])
-                poles = design.target_poles(
-                    model, bandwidth[ch], zeta, attitude.get(ch, design.DEFAULT_ATTITUDE_POLE)
-                )
-                asked: np.ndarray | None = poles
-                K = design.place(model, poles)
-            else:
-                asked = None
+
+        def gains(
+            omega: float, ch: ChannelName = ch, model: ChannelModel = model
+        ) -> tuple[np.ndarray, np.ndarray | None]:
+            """K for bandwidth ``omega`` (pole placement) or the LQR weights, rounded."""
+            try:
+                if args.method == "place":
+                    zeta: float | None = None
+                    if ch in damping_spec and (ch in explicit_damping or design.has_pair(model)):
+                        label = f"--damping {ch}" if ch in explicit_damping else "--damping"
+                        zeta = parse_number(label, damping_spec[ch])
+                    poles = design.target_poles(
+                        model, omega, zeta, attitude.get(ch, design.DEFAULT_ATTITUDE_POLE)
+                    )
+                    return np.array(_rounded(design.place(model, poles))), poles
                 K = design.lqr(
                     model, q.get(ch, design.DEFAULT_Q[ch]), r.get(ch, design.DEFAULT_R[ch])
                 )
-        except design.DesignError as exc:
-            raise UserError(str(exc)) from None
-        K = np.array(_rounded(K))
-        delay, multiple = (
-            (args.yaw_delay, args.yaw_delay_multiple)
-            if ch == "yaw"
-            else (args.delay, args.delay_multiple)
-        )
-        previous = designs.get("x")
-        if (
-            ch == "y"
-            and previous is not None
-            and _same_model(previous.model, model)
-            and np.array_equal(previous.K, K)
-            and "y" not in noise_max
-        ):
-            choice = previous.choice
-        else:
-            choice = design.choose_f(model, K, grid, delay * multiple, noise_max.get(ch))
+                return np.array(_rounded(K)), None
+            except design.DesignError as exc:
+                raise UserError(str(exc)) from None
+
+        delay = channel_delay(args, config, ch)
+        multiple = args.yaw_delay_multiple if ch == "yaw" else args.delay_multiple
+        # A default bandwidth too fast for the vehicle's delay is lowered in steps until
+        # the rules can be kept (a slow, late rate loop: docs/identify.md); one the user
+        # asked for is kept, and a rule it cannot keep is the error below.
+        omega = bandwidth[ch]
+        lowest = omega * MIN_BANDWIDTH_SHARE
+        while True:
+            K, asked = gains(omega)
+            previous = designs.get("x")
+            if (
+                ch == "y"
+                and previous is not None
+                and _same_model(previous.model, model)
+                and np.array_equal(previous.K, K)
+                and noise_max.get("y") == noise_max.get("x")
+            ):
+                choice = previous.choice
+            else:
+                choice = design.choose_f(model, K, grid, delay * multiple, noise_max.get(ch))
+            can_lower = args.method == "place" and ch not in given_bandwidth
+            if choice.f is not None or not can_lower or omega * BANDWIDTH_STEP < lowest:
+                break
+            omega *= BANDWIDTH_STEP
         if choice.f is None:
             best = max(choice.margins, key=lambda fm: fm[1])
             budget = f" and a noise gain <= {noise_max[ch]:g}" if ch in noise_max else ""
+            lowered = f" even at bandwidth {omega:.3g} rad/s" if omega < bandwidth[ch] else ""
             raise UserError(
                 f"channel {ch}: no f in {grid[0]:g}..{grid[-1]:g} rad/s keeps a delay margin of "
-                f"{multiple:g} x {1000 * delay:.0f} ms = {1000 * delay * multiple:.0f} ms{budget} "
-                f"(best {1000 * best[1]:.0f} ms at f = {best[0]:g}): lower the channel's "
-                "bandwidth, or --delay-multiple"
+                f"{multiple:g} x {1000 * delay:.0f} ms = {1000 * delay * multiple:.0f} ms{budget}"
+                f"{lowered} (best {1000 * best[1]:.0f} ms at f = {best[0]:g}): lower the "
+                "channel's bandwidth, or --delay-multiple"
             )
         designs[ch] = ChannelDesign(
             channel=ch,
@@ -334,6 +378,7 @@ def _design_channels(
             choice=choice,
             delay=delay,
             multiple=multiple,
+            bandwidth_lowered=(bandwidth[ch], omega) if omega < bandwidth[ch] else None,
         )
     return designs
 
@@ -412,7 +457,11 @@ def _design_outer(
         loops = loops[:1]
     try:
         choice = design.choose_f_o(
-            loops, grid, args.delay * args.delay_multiple, config.extended.f_o, args.fo_noise_max
+            loops,
+            grid,
+            max(x.delay, y.delay) * x.multiple,
+            config.extended.f_o,
+            args.fo_noise_max,
         )
     except design.DesignError as exc:
         raise UserError(str(exc)) from None
@@ -496,6 +545,15 @@ def _print_summary(
             f"margin ≥ {d.multiple:g} × {1000 * d.delay:.0f} ms",
         )
     console.print(table)
+    for ch, d in tuning.designs.items():
+        if d.bandwidth_lowered is not None:
+            default, used = d.bandwidth_lowered
+            console.print(
+                f"{ch}: bandwidth lowered from the default {default:g} to {used:.3g} rad/s: at "
+                f"the default no f keeps {d.multiple:g} × {1000 * d.delay:.0f} ms (give "
+                "--bandwidth to choose it yourself)",
+                highlight=False,
+            )
 
 
 def _print_trade_offs(console: Console, config: ControllerConfig, tuning: Tuning) -> None:
@@ -615,15 +673,20 @@ def _header(source: str, args: argparse.Namespace, tuning: Tuning) -> list[str]:
     if args.fo_noise_max is not None:
         how += f" --fo-noise-max {args.fo_noise_max:g}"
     lines = [
-        f"Tuned by `mavdq tune {source} {how}` (mavdq {version('mavdq')}): delay margins of",
-        f"{args.delay_multiple:g} x {1000 * args.delay:.0f} ms (yaw {args.yaw_delay_multiple:g} "
-        f"x {1000 * args.yaw_delay:.0f} ms), f searched on {args.f_grid} rad/s:",
+        f"Tuned by `mavdq tune {source} {how}` (mavdq {version('mavdq')}): f searched on "
+        f"{args.f_grid} rad/s for the delay margin each line names:",
     ]
     for ch, d in tuning.designs.items():
         margin = d.choice.margin_at(d.f) or 0.0
+        if d.bandwidth_lowered is not None:
+            lines.append(
+                f"  {ch}: bandwidth {d.bandwidth_lowered[1]:.3g} rad/s (the default "
+                f"{d.bandwidth_lowered[0]:g} lowered until the delay rule held)"
+            )
         lines.append(
             f"  {ch}: poles {_poles(d.achieved_poles)}; f {d.f:g} (delay margin "
-            f"{1000 * margin:.0f} ms)"
+            f"{1000 * margin:.0f} ms >= {d.multiple:g} x {1000 * d.delay:.0f} ms, noise gain "
+            f"<= {d.choice.noise_max:g})"
         )
     if tuning.outer is not None:
         lines.append(f"  extended.f_o {tuning.outer.choice.f_o:g} ({tuning.outer.choice.reason})")
@@ -668,7 +731,8 @@ def run(args: argparse.Namespace) -> int:
         ("--yaw-delay", args.yaw_delay),
         ("--yaw-delay-multiple", args.yaw_delay_multiple),
     ):
-        parse_number(option, repr(value))
+        if value is not None:
+            parse_number(option, repr(value))
     grid = parse_grid(args.f_grid)
     out: Path | None = args.out
     if out is not None and out.resolve() == source.resolve():

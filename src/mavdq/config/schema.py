@@ -32,6 +32,11 @@ class AngleChannelRateModel(StrictModel):
     a1: float
     b1: PositiveFloat
     tau: PositiveFloat
+    delay_s: NonNegativeFloat | None = Field(
+        default=None,
+        description="input delay, s, as `mavdq identify` measured it: the delay `mavdq tune`'s "
+        "delay-margin rule multiplies (absent: DESIGN §7's figure)",
+    )
 
 
 class AngleChannelTorqueModel(StrictModel):
@@ -50,6 +55,11 @@ class YawRateModel(StrictModel):
 
     a0: float
     tau: PositiveFloat
+    delay_s: NonNegativeFloat | None = Field(
+        default=None,
+        description="input delay, s, as `mavdq identify` measured it: the delay `mavdq tune`'s "
+        "delay-margin rule multiplies (absent: DESIGN §7's figure)",
+    )
 
 
 class SecondOrderTorqueModel(StrictModel):
@@ -66,6 +76,11 @@ class HeightRateModel(StrictModel):
     a0: float
     a1: float
     hover_thrust: Annotated[float, Field(gt=0.0, lt=1.0)]
+    delay_s: NonNegativeFloat | None = Field(
+        default=None,
+        description="input delay, s, as `mavdq identify` measured it: the delay `mavdq tune`'s "
+        "delay-margin rule multiplies (absent: DESIGN §7's figure)",
+    )
 
 
 # --- channels: model + nominal gains (Eq. 6) + robust filter (Eq. 8) -----------
@@ -333,6 +348,64 @@ class ExtendedSettings(StrictModel):
     )
 
 
+class ChannelExcitation(StrictModel):
+    """One channel's excitation, in the channel's input units: rad/s of ``θ_ch'`` (x, y)
+    or ``ψ'`` (yaw), normalised thrust (z)."""
+
+    doublet_amplitude: PositiveFloat = Field(description="height of each doublet pulse")
+    doublet_width_s: PositiveFloat = Field(description="length of each of its two pulses, s")
+    multisine_amplitude: PositiveFloat = Field(description="peak of the multisine")
+
+
+class ExcitationChannels(StrictModel):
+    x: ChannelExcitation
+    y: ChannelExcitation
+    yaw: ChannelExcitation
+    z: ChannelExcitation
+
+
+class ExcitationLimits(StrictModel):
+    """A breach ends the excitation for the rest of the flight: the controller alone
+    holds the hover."""
+
+    tilt_deg: Annotated[float, Field(gt=0.0, lt=45.0)] = Field(
+        description="|roll| or |pitch| above this"
+    )
+    offset_m: PositiveFloat = Field(description="distance from the hover point above this")
+    yaw_offset_deg: Annotated[float, Field(gt=0.0, lt=180.0)] = Field(
+        description="heading error above this"
+    )
+
+
+class ExcitationSettings(StrictModel):
+    """The flight of ``mavdq identify --connect`` (:mod:`mavdq.identify.excitation`):
+    take off, hover, then per channel doublets, a rest, a multisine, a rest."""
+
+    hover_height_m: PositiveFloat = Field(description="hover height above the take-off point")
+    takeoff_s: PositiveFloat = Field(description="shaped climb time")
+    settle_s: NonNegativeFloat = Field(description="hover before the first channel's doublets")
+    rest_s: NonNegativeFloat = Field(description="hover after each doublet train and multisine")
+    doublets: Annotated[int, Field(ge=1, le=100)] = Field(description="doublets per channel")
+    doublet_gap_s: NonNegativeFloat = Field(description="rest after each doublet")
+    multisine_s: PositiveFloat = Field(description="length of each channel's multisine")
+    multisine_band_hz: list[PositiveFloat] = Field(
+        min_length=2, max_length=2, description="[lowest, highest] tone"
+    )
+    multisine_tones: Annotated[int, Field(ge=1, le=200)]
+    multisine_fade_s: NonNegativeFloat = Field(description="cosine fade in and out")
+    channels: ExcitationChannels
+    limits: ExcitationLimits
+
+    @model_validator(mode="after")
+    def _band_in_order(self) -> ExcitationSettings:
+        low, high = self.multisine_band_hz
+        if not low < high:
+            raise ValueError(f"multisine_band_hz {list(self.multisine_band_hz)}: low < high")
+        if 2.0 * self.multisine_fade_s >= self.multisine_s:
+            raise ValueError("multisine_fade_s: fading in and out takes the whole multisine_s")
+        return self
+
+
 class FlightSettings(StrictModel):
     """How ``mavdq fly`` walks a flight through its stages."""
 
@@ -369,6 +442,11 @@ class _ControllerConfigBase(StrictModel):
         default=None,
         description="--controller extended: the paper's channels plus a compensator on the "
         "translational sub-chain (absent: that controller refuses the config)",
+    )
+    excitation: ExcitationSettings | None = Field(
+        default=None,
+        description="the identification flight of `mavdq identify` (absent: identify "
+        "refuses to fly, naming configs/x650.yaml's section to copy)",
     )
 
 

@@ -48,6 +48,10 @@ SIGNALS = (
     "sp_thrust",
 )
 _NOT_FLYING = {"idle", "stopped", "landing"}
+EXCITE_PREFIX = "excite "
+"""an identification flight's excitation phases: ``excite x: doublets`` and so on
+(:mod:`mavdq.identify.excited`)"""
+REST_PHASE = "rest"
 AIRBORNE_M = 0.1
 """above the first sample's height by this much: in the air (the ground contact is not
 the model)"""
@@ -62,9 +66,30 @@ class FlightSeries:
     """False where the tick ran on a late or stale sample (the state did not move)"""
     dt: float
     source: str
+    phases: NDArray[np.str_] | None = None
+    """the flight log's ``phase`` per tick (None: read from a tlog, which has none)"""
 
     def __getitem__(self, name: str) -> Array:
         return self.signals[name]
+
+    def excitation_window(self, channel: str) -> slice | None:
+        """The ticks of ``channel``'s excitation in an identification flight (its doublets,
+        its multisine and the rests after each), or None when the flight has none."""
+        if self.phases is None:
+            return None
+        mine = np.char.startswith(self.phases, f"{EXCITE_PREFIX}{channel}:")
+        idx = np.flatnonzero(mine)
+        if idx.size == 0:
+            return None
+        end = int(idx[-1]) + 1
+        while end < self.phases.size and self.phases[end] == REST_PHASE:
+            end += 1
+        return slice(int(idx[0]), end)
+
+    def window(self, span: slice) -> FlightSeries:
+        phases = None if self.phases is None else self.phases[span]
+        signals = {c: v[span] for c, v in self.signals.items()}
+        return FlightSeries(signals, self.valid[span], self.dt, self.source, phases)
 
 
 def load_flight(folder: Path) -> FlightSeries:
@@ -91,6 +116,7 @@ def _from_csv(path: Path) -> FlightSeries:
         columns: dict[str, list[float]] = {c: [] for c in SIGNALS}
         flying: list[bool] = []
         good: list[bool] = []
+        phases: list[str] = []
         for row in reader:
             try:
                 values = {c: float(row[c]) for c in SIGNALS}
@@ -101,6 +127,7 @@ def _from_csv(path: Path) -> FlightSeries:
                 columns[c].append(values[c])
             flying.append(row["phase"] not in _NOT_FLYING)
             good.append(not late)
+            phases.append(row["phase"])
     if not flying:
         raise UserError(f"{path}: no rows")
     return _airborne(
@@ -108,6 +135,7 @@ def _from_csv(path: Path) -> FlightSeries:
         np.array(flying),
         np.array(good),
         f"{path}",
+        np.array(phases, dtype=str),
     )
 
 
@@ -167,7 +195,11 @@ def _from_tlog(path: Path) -> FlightSeries:
 
 
 def _airborne(
-    signals: dict[str, Array], flying: NDArray[np.bool_], good: NDArray[np.bool_], source: str
+    signals: dict[str, Array],
+    flying: NDArray[np.bool_],
+    good: NDArray[np.bool_],
+    source: str,
+    phases: NDArray[np.str_] | None = None,
 ) -> FlightSeries:
     """The span from lift-off (``AIRBORNE_M`` above the first height) to the last flying
     tick before the landing."""
@@ -189,7 +221,7 @@ def _airborne(
     if steps.size == 0:
         raise UserError(f"{source}: no usable time stamps")
     dt = float(np.median(steps))
-    return FlightSeries(span, valid, dt, source)
+    return FlightSeries(span, valid, dt, source, None if phases is None else phases[first:last])
 
 
 def channel_inputs(series: FlightSeries) -> dict[str, tuple[Array, Array]]:
@@ -210,22 +242,31 @@ def identify_flight(
     and ``x-b1``/``y-b1`` the translation when x/y are asked for."""
     opts = options or FitOptions()
     fits: dict[str, ChannelFit] = {}
-    rates = channel_inputs(series)
-    dt, valid = series.dt, series.valid
-    yaw = np.unwrap(np.where(np.isfinite(series["yaw"]), series["yaw"], 0.0))
-    c, s = np.cos(yaw), np.sin(yaw)
-    vx, vy = series["vx"], series["vy"]
-    heading = {"x": (-series["pitch"], c * vx + s * vy), "y": (series["roll"], -s * vx + c * vy)}
     for ch in channels:
-        if ch in rates:
-            u, omega = rates[ch]
-            fits[ch] = fit_rate_channel(
-                ch, u, omega, dt, valid=valid, options=opts, detect_limit=ch == "yaw"
-            )
-        if ch in heading:
-            angle, speed = heading[ch]
-            fits[f"{ch}-b1"] = fit_translation(ch, angle, speed, dt, valid=valid, options=opts)
-        if ch == "z":
-            up_thrust = series["sp_thrust"] * np.cos(series["roll"]) * np.cos(series["pitch"])
-            fits["z"] = fit_height(up_thrust, -series["vz"], dt, valid=valid, options=opts)
+        span = series.excitation_window(ch)
+        fits.update(_channel_fits(ch, series if span is None else series.window(span), opts))
+    return fits
+
+
+def _channel_fits(ch: str, series: FlightSeries, opts: FitOptions) -> dict[str, ChannelFit]:
+    """``ch``'s fits on ``series``: an identification flight's own window of that channel
+    (fit on its first 70 %, judged on the rest of its multisine), else the whole flight."""
+    fits: dict[str, ChannelFit] = {}
+    dt, valid = series.dt, series.valid
+    if ch in ("x", "y", "yaw"):
+        u, omega = channel_inputs(series)[ch]
+        fits[ch] = fit_rate_channel(
+            ch, u, omega, dt, valid=valid, options=opts, detect_limit=ch == "yaw"
+        )
+    if ch in ("x", "y"):
+        yaw = np.unwrap(np.where(np.isfinite(series["yaw"]), series["yaw"], 0.0))
+        c, s = np.cos(yaw), np.sin(yaw)
+        vx, vy = series["vx"], series["vy"]
+        angle, speed = (-series["pitch"], c * vx + s * vy) if ch == "x" else (
+            series["roll"], -s * vx + c * vy
+        )  # fmt: skip
+        fits[f"{ch}-b1"] = fit_translation(ch, angle, speed, dt, valid=valid, options=opts)
+    if ch == "z":
+        up_thrust = series["sp_thrust"] * np.cos(series["roll"]) * np.cos(series["pitch"])
+        fits["z"] = fit_height(up_thrust, -series["vz"], dt, valid=valid, options=opts)
     return fits

@@ -15,30 +15,35 @@ from mavdq.config.loader import read_config_mapping
 from mavdq.identify.fit import ChannelFit
 
 ModelValues = dict[str, dict[str, float]]
-"""channel -> model key -> new value (``tau``, ``b1``, ``hover_thrust``)"""
+"""channel -> model key -> new value (``tau``, ``b1``, ``hover_thrust``, ``delay_s``)"""
 
 
 def model_values(fits: dict[str, ChannelFit]) -> ModelValues:
-    """The config numbers the accepted fits give: ``tau`` of x, y, yaw, ``b1`` of x, y,
-    ``hover_thrust`` of z (``b_z = g / hover_thrust`` in the config's form)."""
+    """The config numbers the accepted fits give: ``tau`` and ``delay_s`` of x, y, yaw,
+    ``b1`` of x, y, ``hover_thrust`` and ``delay_s`` of z (``b_z = g / hover_thrust`` in the
+    config's form). ``delay_s`` is what ``mavdq tune``'s delay-margin rule multiplies."""
     values: ModelValues = {}
     for ch in ("x", "y", "yaw"):
         fit = fits.get(ch)
         if fit is not None and fit.accepted:
             values.setdefault(ch, {})["tau"] = round(fit.param("tau").value, 4)
+            values[ch]["delay_s"] = round(fit.delay_s, 4)
     for ch in ("x", "y"):
         fit = fits.get(f"{ch}-b1")
         if fit is not None and fit.accepted:
             values.setdefault(ch, {})["b1"] = round(fit.param("b1").value, 3)
     z = fits.get("z")
     if z is not None and z.accepted:
-        values["z"] = {"hover_thrust": round(z.param("hover_thrust").value, 4)}
+        values["z"] = {
+            "hover_thrust": round(z.param("hover_thrust").value, 4),
+            "delay_s": round(z.delay_s, 4),
+        }
     return values
 
 
 def header(fits: dict[str, ChannelFit], source: str, base: Path) -> str:
     lines = [
-        f"# Identified by `mavdq identify --log` from {source}",
+        f"# Identified by `mavdq identify` from {source}",
         f"# (models replaced in {base}; gains K and filters f are the input's: `mavdq tune`",
         "#  redesigns them). Fits: first 70 % of the airborne samples, VAF on the last 30 %.",
     ]
@@ -70,6 +75,8 @@ def _replace_in_text(text: str, values: ModelValues) -> str | None:
             for key, value in values[current].items():
                 pattern = rf"(\b{key}:\s*)[^,}}]+"
                 line, count = re.subn(pattern, rf"\g<1>{value:g}", line)
+                if count == 0:  # a key the file does not have yet (delay_s): add it
+                    line, count = re.subn(r"\s*\}", f", {key}: {value:g}}}", line, count=1)
                 if count != 1:
                     return None
             lines[i] = line

@@ -89,6 +89,9 @@ class FlightPlan:
     logs: bool = True
     """False: no flight.csv and no flight.tlog (a campaign keeps only the report); the
     report itself is computed exactly as with them"""
+    controller_wrapper: Callable[[Controller, Callable[[], float]], Controller] | None = None
+    """wraps the registered controller, given the mission clock (s since the mission
+    began, -inf before): the identification flight's excitation (:mod:`mavdq.identify`)"""
 
 
 @dataclass
@@ -150,6 +153,8 @@ class Flight:
             plan.config,
             tilt_compensation=backend.tilt_compensation_by_controller,
         )
+        if plan.controller_wrapper is not None:
+            controller = plan.controller_wrapper(controller, self._mission_clock)
         state = StateAssembler(
             target.system,
             plan.config.samples,
@@ -207,6 +212,14 @@ class Flight:
         await self.backend.fix_params(problems)
 
     # --- outside requests -------------------------------------------------------------
+
+    def _mission_clock(self) -> float:
+        """Mission time while the mission is flown; -inf before, after, and from an abort
+        or a landing failsafe on (the hold that follows is not the mission's)."""
+        loop = self.loop
+        if loop is None or not loop.commanding or self._abort.is_set() or self._land_now.is_set():
+            return -math.inf
+        return loop.mission_time()
 
     def abort(self, reason: str) -> None:
         """Ctrl-C / SIGTERM: hold, then land (never an abrupt cut)."""

@@ -56,8 +56,8 @@ class LinkChoice:
     """what carries the MAVLink: mavdq's own link, or MAVSDK (PX4 only, needs ``url``)"""
     mock_builder: Callable[[], MockAutopilot[Any]] | None = None
     """builds the built-in mock instead of ``build_autopilot(mock_autopilot, mock_scenario,
-    mock_seed)``, which it must equal: a campaign's worker reuses the configs it has read
-    (no signing with it)"""
+    mock_seed)``: a campaign's worker reuses the configs it has read, a test flies a plant
+    variant (no signing with it)"""
 
 
 def write_report(outcome: FlightOutcome, extra_path: Path | None) -> None:

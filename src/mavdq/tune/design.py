@@ -78,6 +78,11 @@ from mavdq.analysis import (
 from mavdq.control.compensator import compensator_realisation
 from mavdq.model.channel_model import ChannelModel, ChannelName
 
+DEFAULT_DELAY_S = 0.04
+"""the rate loop's delay where the config has none identified: DESIGN §7 (PX4 and ArduPilot
+SITL, 36-44 ms)"""
+DEFAULT_YAW_DELAY_S = 0.14
+"""yaw's equivalent delay, DESIGN §7 (acceleration-limited, ~140 ms)"""
 DEFAULT_ATTITUDE_POLE = 5.0
 """x, y: the attitude pole's speed, rad/s (docs/gain-design.md: -5)."""
 TORQUE_RATE_RATIO = 4.0
