@@ -67,6 +67,29 @@ def test_height_fit_recovers_b_z_and_hover_thrust(hover: float, delay_s: float, 
     assert abs(fit.delay_s - delay_s) <= DT
 
 
+def test_an_ardupilot_flight_is_fitted_on_the_thrust_as_sent() -> None:
+    """ArduPilot's angle boost divides the thrust by cos φ cos θ itself: on a tilted
+    vehicle the vertical thrust is the command, and multiplying by the cosines again would
+    read a 20° bank as a hover thrust 6 % too low."""
+    from mavdq.identify.data import FlightSeries
+
+    hover, b_z = 0.574, 9.80665 / 0.574
+    thrust = hover + excitation(N, 0.05, 7)
+    climb = height_response(thrust, b_z, hover, 0.04, noise=0.01, seed=7)
+    roll = np.full(N, np.radians(20.0))
+    signals = {c: np.zeros(N) for c in ("t", "pitch", "yaw", "p", "q", "r", "z", "vx", "vy")}
+    signals.update(t=np.arange(N) * DT, roll=roll, vz=-climb, sp_thrust=thrust)
+    signals.update(sp_p=np.zeros(N), sp_q=np.zeros(N), sp_r=np.zeros(N))
+    valid = np.ones(N, dtype=bool)
+    boosted = FlightSeries(signals, valid, DT, "synthetic", thrust_boosted=True)
+    plain = FlightSeries(signals, valid, DT, "synthetic", thrust_boosted=False)
+    fit = identify_flight(boosted, ("z",))["z"]
+    assert fit.param("hover_thrust").value == pytest.approx(hover, rel=0.01), fit.summary()
+    assert any("ArduPilot boosts the thrust" in n for n in fit.notes)
+    wrong = identify_flight(plain, ("z",))["z"].param("hover_thrust").value
+    assert wrong == pytest.approx(hover * np.cos(np.radians(20.0)), rel=0.01)
+
+
 def test_translation_fit_recovers_b1() -> None:
     angle = 0.05 * np.convolve(excitation(N, 1.0, 7), np.ones(30) / 30, mode="same")
     speed = translation_response(angle, 9.81, 0.125, noise=0.01, seed=7)

@@ -278,3 +278,32 @@ def test_a_config_without_an_excitation_section_is_one_line(
     assert main(["identify", "--config", str(config), "--log-dir", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no excitation: section" in err[0], err
+
+
+def test_on_the_ardupilot_mock_the_fit_knows_the_thrust_is_boosted(tmp_path: Path) -> None:
+    from mavdq.service.runner import LinkChoice
+
+    link = LinkChoice(url=None, mock_autopilot="ardupilot", mock_scenario="default", mock_seed=2)
+    folder, excited, failsafes = identification_flight(
+        X650, CHANNELS, link, tmp_path, None, arm_allowed=True, set_params=True
+    )
+    assert excited.aborted is None and failsafes == []
+    series = load_flight(folder)
+    assert series.thrust_boosted  # from the report's autopilot
+    z = identify_flight(series, ("z",))["z"]
+    truth = open_loop_rate_figures(MOCK).hover_thrust
+    assert z.param("hover_thrust").value == pytest.approx(truth, rel=0.03), z.summary()
+    alone = tmp_path / "tlog-only"
+    alone.mkdir()
+    (alone / "flight.tlog").write_bytes((folder / "flight.tlog").read_bytes())
+    assert load_flight(alone).thrust_boosted  # from the autopilot's HEARTBEAT
+
+
+def test_a_px4_flight_is_not_boosted(identified: Identified) -> None:
+    if identified.variant.name != "x650":
+        pytest.skip("once is enough")
+    assert not load_flight(identified.folder).thrust_boosted
+    alone = identified.folder.parent / "px4-tlog-only"
+    alone.mkdir(exist_ok=True)
+    (alone / "flight.tlog").write_bytes((identified.folder / "flight.tlog").read_bytes())
+    assert not load_flight(alone).thrust_boosted

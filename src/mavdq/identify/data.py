@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -68,6 +68,10 @@ class FlightSeries:
     source: str
     phases: NDArray[np.str_] | None = None
     """the flight log's ``phase`` per tick (None: read from a tlog, which has none)"""
+    thrust_boosted: bool = False
+    """the autopilot divides the commanded thrust by ``cos φ cos θ`` itself (ArduPilot's
+    angle boost, ``AC_AttitudeControl_Multi::get_throttle_boosted``, which mavdq's
+    GUID_OPTIONS bit 3 turns on), so the vertical thrust is the command as sent"""
 
     def __getitem__(self, name: str) -> Array:
         return self.signals[name]
@@ -89,7 +93,9 @@ class FlightSeries:
     def window(self, span: slice) -> FlightSeries:
         phases = None if self.phases is None else self.phases[span]
         signals = {c: v[span] for c, v in self.signals.items()}
-        return FlightSeries(signals, self.valid[span], self.dt, self.source, phases)
+        return FlightSeries(
+            signals, self.valid[span], self.dt, self.source, phases, self.thrust_boosted
+        )
 
 
 def load_flight(folder: Path) -> FlightSeries:
@@ -99,10 +105,40 @@ def load_flight(folder: Path) -> FlightSeries:
     csv_path = folder / "flight.csv"
     tlog_path = folder / "flight.tlog"
     if csv_path.is_file():
-        return _from_csv(csv_path)
+        series = _from_csv(csv_path)
+        boosted = _ardupilot_by_report(folder / "report.json")
+        if boosted is None and tlog_path.is_file():
+            boosted = _ardupilot_by_tlog(tlog_path)
+        return replace(series, thrust_boosted=bool(boosted))
     if tlog_path.is_file():
-        return _from_tlog(tlog_path)
+        return replace(_from_tlog(tlog_path), thrust_boosted=bool(_ardupilot_by_tlog(tlog_path)))
     raise UserError(f"{folder}: no flight.csv or flight.tlog in it (not a flight folder?)")
+
+
+def _ardupilot_by_report(path: Path) -> bool | None:
+    """Whether ``fly``'s report names ArduPilot as the autopilot (None: no readable report)."""
+    import json
+
+    try:
+        autopilot = json.loads(path.read_text(encoding="utf-8"))["autopilot"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return str(autopilot).lower().startswith("ardupilot")
+
+
+def _ardupilot_by_tlog(path: Path) -> bool | None:
+    """Whether the first autopilot HEARTBEAT in the tlog is ArduPilot's (None: none read)."""
+    from pymavlink import mavutil
+    from pymavlink.dialects.v20 import common
+
+    try:
+        log = mavutil.mavlink_connection(str(path), dialect="common")
+        while (msg := log.recv_match(type="HEARTBEAT")) is not None:
+            if msg.autopilot != common.MAV_AUTOPILOT_INVALID:
+                return bool(msg.autopilot == common.MAV_AUTOPILOT_ARDUPILOTMEGA)
+    except Exception:  # a truncated tlog: what came before it decides, else unknown
+        return None
+    return None
 
 
 def _from_csv(path: Path) -> FlightSeries:
@@ -267,6 +303,15 @@ def _channel_fits(ch: str, series: FlightSeries, opts: FitOptions) -> dict[str, 
         )  # fmt: skip
         fits[f"{ch}-b1"] = fit_translation(ch, angle, speed, dt, valid=valid, options=opts)
     if ch == "z":
-        up_thrust = series["sp_thrust"] * np.cos(series["roll"]) * np.cos(series["pitch"])
-        fits["z"] = fit_height(up_thrust, -series["vz"], dt, valid=valid, options=opts)
+        thrust = series["sp_thrust"]
+        up_thrust = (
+            thrust
+            if series.thrust_boosted
+            else thrust * np.cos(series["roll"]) * np.cos(series["pitch"])
+        )
+        fit = fit_height(up_thrust, -series["vz"], dt, valid=valid, options=opts)
+        if series.thrust_boosted:
+            note = "ArduPilot boosts the thrust by 1/(cos φ cos θ): fitted on the thrust as sent"
+            fit = replace(fit, notes=(*fit.notes, note))
+        fits["z"] = fit
     return fits
