@@ -23,6 +23,10 @@ from mavdq.identify.data import identify_flight, load_flight
 from mavdq.identify.fit import fit_height, fit_rate_channel, fit_translation
 from mavdq.service.recorder import COLUMNS
 
+# the steps flight is flown once, on one worker
+pytestmark = pytest.mark.xdist_group("identify-steps")
+
+
 N = 3000  # 30 s at 100 Hz
 
 

@@ -23,6 +23,7 @@ from mavdq.identify.excited import excitation_mission
 from mavdq.identify.fit import ChannelFit
 from mavdq.mission import compile_mission
 
+pytestmark = pytest.mark.xdist_group("identify-variants")  # one worker flies each variant once
 G = 9.80665
 DT = 0.01  # configs/x650.yaml: 100 Hz
 MISSIONS = [REPO / "missions" / f"{name}.yaml" for name in ("hover", "step_x", "circle")]

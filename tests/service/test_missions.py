@@ -18,6 +18,10 @@ from mavdq.mission.loader import mission_config_path
 from mavdq.service.flight import FlightPlan
 from mavdq.service.runner import LinkChoice, fly, write_report
 
+# the hover flight is flown once, on one worker
+pytestmark = pytest.mark.xdist_group("missions-hover")
+
+
 REPO = Path(__file__).resolve().parents[2]
 MISSIONS = sorted((REPO / "missions").glob("*.yaml"))
 HOVER = REPO / "missions/hover.yaml"
