@@ -44,8 +44,8 @@ def register(subparsers: Subparsers) -> None:
         description="Fit DESIGN §2's rate-level channel models: fly the identification "
         "flight (the config's excitation: section; the built-in mock unless --connect) or "
         "read a flight folder written by `mavdq fly` (--log: flight.csv, or flight.tlog), "
-        "then per channel the parameters, 95 %% intervals, the delay, and the VAF on the "
-        "held-out last 30 %%; write a config with them.",
+        "then per channel the parameters, 95 % intervals, the delay, and the VAF on the "
+        "held-out last 30 %; write a config with them.",
     )
     parser.add_argument(
         "--log", metavar="FLIGHT_DIR", help="fit this flight folder instead of flying"
