@@ -22,7 +22,6 @@ from math import factorial
 
 import numpy as np
 from scipy.linalg import expm
-from scipy.signal import tf2ss
 
 from mavdq.config.schema import ControllerConfig
 from mavdq.control.compensator import compensator_realisation
@@ -78,6 +77,7 @@ def closed_loop_matrix(model: ChannelModel, K: np.ndarray) -> np.ndarray:
 def robust_filter_complement(order: int, f: float) -> tuple[np.ndarray, ...]:
     """State space of ``1 - F(s)``, ``F = fⁿ/(s + f)ⁿ`` (Eq. 8)."""
     den = np.poly(np.full(order, -f))
+    from scipy.signal import tf2ss  # 1 s to import: not on fly's start-up path
     a, b, c, d = tf2ss([f**order], den)
     return a, b, -c, 1.0 - d
 
@@ -235,6 +235,7 @@ def _pade_delay(delay: float, order: int = 3) -> tuple[np.ndarray, ...]:
     powers = delay ** np.arange(n + 1)
     num = (coeffs * powers * (-1.0) ** np.arange(n + 1))[::-1]
     den = (coeffs * powers)[::-1]
+    from scipy.signal import tf2ss  # 1 s to import: not on fly's start-up path
     realisation: tuple[np.ndarray, ...] = tf2ss(num / den[0], den / den[0])
     return realisation
 
