@@ -25,18 +25,23 @@ from mavdq.config.strict import NonNegativeFloat, PositiveFloat, StrictModel
 # --- nominal models (Eqs. 1-2) -------------------------------------------------
 
 
-class AngleChannelRateModel(StrictModel):
+class _RateLevelModel(StrictModel):
+    """What every rate-level model may carry besides its dynamics."""
+
+    delay_s: NonNegativeFloat | None = Field(
+        default=None,
+        description="input delay, s, as `mavdq identify` measured it: the delay `mavdq tune`'s "
+        "delay-margin rule multiplies (absent: DESIGN §7's figure)",
+    )
+
+
+class AngleChannelRateModel(_RateLevelModel):
     """x/y at rate level: ``ξ'' = a0 ξ + a1 ξ' + b1 angle``, ``angle' ≈ rate_cmd`` lagged by tau."""
 
     a0: float
     a1: float
     b1: PositiveFloat
     tau: PositiveFloat
-    delay_s: NonNegativeFloat | None = Field(
-        default=None,
-        description="input delay, s, as `mavdq identify` measured it: the delay `mavdq tune`'s "
-        "delay-margin rule multiplies (absent: DESIGN §7's figure)",
-    )
 
 
 class AngleChannelTorqueModel(StrictModel):
@@ -50,16 +55,11 @@ class AngleChannelTorqueModel(StrictModel):
     b2: PositiveFloat
 
 
-class YawRateModel(StrictModel):
+class YawRateModel(_RateLevelModel):
     """Yaw at rate level: ``ψ'' = a0 ψ - ψ'/tau + ψ'_cmd/tau``."""
 
     a0: float
     tau: PositiveFloat
-    delay_s: NonNegativeFloat | None = Field(
-        default=None,
-        description="input delay, s, as `mavdq identify` measured it: the delay `mavdq tune`'s "
-        "delay-margin rule multiplies (absent: DESIGN §7's figure)",
-    )
 
 
 class SecondOrderTorqueModel(StrictModel):
@@ -70,17 +70,12 @@ class SecondOrderTorqueModel(StrictModel):
     b: PositiveFloat
 
 
-class HeightRateModel(StrictModel):
+class HeightRateModel(_RateLevelModel):
     """Height with normalised thrust: ``ξ_z'' = a0 ξ_z + a1 ξ_z' + (g/T_hover)(T - T_hover)``."""
 
     a0: float
     a1: float
     hover_thrust: Annotated[float, Field(gt=0.0, lt=1.0)]
-    delay_s: NonNegativeFloat | None = Field(
-        default=None,
-        description="input delay, s, as `mavdq identify` measured it: the delay `mavdq tune`'s "
-        "delay-margin rule multiplies (absent: DESIGN §7's figure)",
-    )
 
 
 # --- channels: model + nominal gains (Eq. 6) + robust filter (Eq. 8) -----------
@@ -378,7 +373,7 @@ class ExcitationLimits(StrictModel):
 
 
 class ExcitationSettings(StrictModel):
-    """The flight of ``mavdq identify --connect`` (:mod:`mavdq.identify.excitation`):
+    """The flight of ``mavdq identify`` (:mod:`mavdq.identify.excitation`):
     take off, hover, then per channel doublets, a rest, a multisine, a rest."""
 
     hover_height_m: PositiveFloat = Field(description="hover height above the take-off point")
