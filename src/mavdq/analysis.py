@@ -78,6 +78,7 @@ def robust_filter_complement(order: int, f: float) -> tuple[np.ndarray, ...]:
     """State space of ``1 - F(s)``, ``F = fⁿ/(s + f)ⁿ`` (Eq. 8)."""
     den = np.poly(np.full(order, -f))
     from scipy.signal import tf2ss  # 1 s to import: not on fly's start-up path
+
     a, b, c, d = tf2ss([f**order], den)
     return a, b, -c, 1.0 - d
 
@@ -236,6 +237,7 @@ def _pade_delay(delay: float, order: int = 3) -> tuple[np.ndarray, ...]:
     num = (coeffs * powers * (-1.0) ** np.arange(n + 1))[::-1]
     den = (coeffs * powers)[::-1]
     from scipy.signal import tf2ss  # 1 s to import: not on fly's start-up path
+
     realisation: tuple[np.ndarray, ...] = tf2ss(num / den[0], den / den[0])
     return realisation
 

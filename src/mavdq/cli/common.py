@@ -10,7 +10,7 @@ import argparse
 import sys
 import time
 from collections.abc import Callable
-from datetime import datetime
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -71,6 +71,33 @@ def add_link_options(parser: argparse.ArgumentParser, *, verb: str, builtin_mock
         help=f"force the autopilot profile (default: from HEARTBEAT){mock}",
     )
     add_signing_key(group)
+
+
+def add_mock_options(
+    parser: argparse.ArgumentParser | argparse._ArgumentGroup,
+) -> None:
+    """``--realtime --scenario --seed``: how the built-in mock flies (no ``--connect``)."""
+    parser.add_argument(
+        "--realtime", action="store_true", help="fly the built-in mock at wall-clock speed"
+    )
+    parser.add_argument(
+        "--scenario",
+        default="default",
+        help="built-in mock disturbance scenario (configs/mock-x650.yaml)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="built-in mock random seed")
+
+
+def new_flight_folder(root: Path, name: str) -> Path:
+    """``root/YYYYmmdd-HHMMSS-name`` (``-2``, ``-3``, ... when taken): where a flight's
+    log goes; not made here."""
+    stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
+    folder = root / f"{stamp}-{name}"
+    suffix = 1
+    while folder.exists():
+        suffix += 1
+        folder = root / f"{stamp}-{name}-{suffix}"
+    return folder
 
 
 def check_sysid(sysid: int | None) -> None:

@@ -13,11 +13,17 @@ from __future__ import annotations
 import argparse
 import math
 import os
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from mavdq.cli.common import ConsoleUi, add_link_options, check_seed, check_sysid
+from mavdq.cli.common import (
+    ConsoleUi,
+    add_link_options,
+    add_mock_options,
+    check_seed,
+    check_sysid,
+    new_flight_folder,
+)
 from mavdq.control.names import CONTROLLER_NAMES, DEFAULT_CONTROLLER
 from mavdq.errors import UserError
 
@@ -76,15 +82,7 @@ def register(subparsers: Subparsers) -> None:
         default=Path("flights"),
         help="folder for flight logs (default: flights/)",
     )
-    parser.add_argument(
-        "--realtime", action="store_true", help="fly the built-in mock at wall-clock speed"
-    )
-    parser.add_argument(
-        "--scenario",
-        default="default",
-        help="built-in mock disturbance scenario (configs/mock-x650.yaml)",
-    )
-    parser.add_argument("--seed", type=int, default=0, help="built-in mock random seed")
+    add_mock_options(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress line, only the summary")
     parser.add_argument(
         "--controller",
@@ -262,12 +260,7 @@ def run(args: argparse.Namespace) -> int:
 
         signing = SigningKey(load_secret(args.signing_key))
     builtin = args.connect is None
-    stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
-    log_dir = args.log_dir / f"{stamp}-{mission.name}"
-    suffix = 1
-    while log_dir.exists():
-        suffix += 1
-        log_dir = args.log_dir / f"{stamp}-{mission.name}-{suffix}"
+    log_dir = new_flight_folder(args.log_dir, mission.name)
     _check_outputs(log_dir, args.report)
     plan = FlightPlan(
         mission=mission,

@@ -18,7 +18,13 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from mavdq.cli.common import add_link_options, check_seed, check_sysid
+from mavdq.cli.common import (
+    add_link_options,
+    add_mock_options,
+    check_seed,
+    check_sysid,
+    new_flight_folder,
+)
 from mavdq.errors import UserError
 
 if TYPE_CHECKING:
@@ -85,13 +91,7 @@ def register(subparsers: Subparsers) -> None:
         default=Path("flights"),
         help="folder for the flight's log (default: flights/)",
     )
-    flight.add_argument(
-        "--realtime", action="store_true", help="fly the built-in mock at wall-clock speed"
-    )
-    flight.add_argument(
-        "--scenario", default="default", help="built-in mock scenario (configs/mock-x650.yaml)"
-    )
-    flight.add_argument("--seed", type=int, default=0, help="built-in mock random seed")
+    add_mock_options(flight)
     flight.add_argument("--quiet", action="store_true", help="no status lines or progress")
     parser.set_defaults(handler=run)
 
@@ -196,7 +196,6 @@ def identification_flight(
 ) -> tuple[Path, ExcitedController, list[str]]:
     """Fly ``base``'s excitation through ``fly``'s own sequence, recorded into a new folder
     under ``log_root``: that folder, the exciting controller, the flight's failsafes."""
-    from datetime import UTC, datetime
 
     from mavdq.config import load_controller_config
     from mavdq.identify.excited import ExcitedController, excitation_mission
@@ -219,12 +218,7 @@ def identification_flight(
         made.append(controller)
         return controller
 
-    stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
-    log_dir = log_root / f"{stamp}-identify"
-    suffix = 1
-    while log_dir.exists():
-        suffix += 1
-        log_dir = log_root / f"{stamp}-identify-{suffix}"
+    log_dir = new_flight_folder(log_root, "identify")
     plan = FlightPlan(
         mission=mission,
         mission_path="(identification flight)",
