@@ -1,8 +1,9 @@
 """The codec's hot paths give exactly what pymavlink's generic ones give.
 
-ATTITUDE and LOCAL_POSITION_NED in one whole unsigned datagram are unpacked without the
-parser, SET_ATTITUDE_TARGET is framed without ``msg.pack``; the lockstep flights stay
-bit-for-bit only if the messages, their bytes and the parser's counters are the same.
+Any message of the dialect in one whole unsigned datagram is unpacked without the parser
+(arrays, char fields and reordered fields included), SET_ATTITUDE_TARGET is framed
+without ``msg.pack``; the lockstep flights stay bit-for-bit only if the messages, their
+bytes and the parser's counters are the same.
 """
 
 from __future__ import annotations
@@ -65,6 +66,51 @@ def test_hot_telemetry_decodes_as_pymavlink_decodes_it() -> None:
         assert codec.mav.total_packets_received == parser.total_packets_received
         assert codec.mav.total_bytes_received == parser.total_bytes_received
         assert not codec.mav.buf
+
+
+_INT_RANGES = {
+    "int8_t": (-(2**7), 2**7), "uint8_t": (0, 2**8), "int16_t": (-(2**15), 2**15),
+    "uint16_t": (0, 2**16), "int32_t": (-(2**31), 2**31), "uint32_t": (0, 2**32),
+    "int64_t": (-(2**63), 2**63), "uint64_t": (0, 2**64),
+}  # fmt: skip
+
+
+def _random_field(kind: str, length: int, rng: random.Random) -> Any:
+    if kind == "char":
+        size = rng.randrange(length + 1) if length else 1
+        return bytes(rng.choice(b"AZaz09_ ") for _ in range(size)) if length else b"x"
+    if kind in ("float", "double"):
+        one = lambda: 0.0 if rng.random() < 0.3 else _value(rng)  # noqa: E731
+    else:
+        low, high = _INT_RANGES[kind]
+        one = lambda: 0 if rng.random() < 0.3 else rng.randrange(low, high)  # noqa: E731
+    return [one() for _ in range(length)] if length else one()
+
+
+def _random_message(cls: Any, rng: random.Random) -> Any:
+    # fieldtypes in declaration order; array_lengths in wire order (orders maps them)
+    lengths = [cls.array_lengths[order] for order in cls.orders]
+    return cls(
+        *(_random_field(kind, n, rng) for kind, n in zip(cls.fieldtypes, lengths, strict=True))
+    )
+
+
+def test_every_message_of_the_dialect_decodes_as_pymavlink_decodes_it() -> None:
+    """Random values (zeros often, so MAVLink 2 truncates), every class: arrays become
+    lists, char arrays lose their NULs, fields are put back in declaration order."""
+    rng = random.Random(11)
+    for cls in mavlink.mavlink_map.values():
+        for _ in range(12):
+            sender = mavlink.MAVLink(None, rng.randrange(256), rng.randrange(256))
+            sender.seq = rng.randrange(256)
+            data = _random_message(cls, rng).pack(sender)
+            expected, parser = _pymavlink_decode(data)
+            codec = MavlinkCodec()
+            (got,) = codec.decode(data)
+            assert type(got) is type(expected), cls.msgname
+            assert _comparable(got) == _comparable(expected), cls.msgname
+            assert codec.mav.total_packets_received == parser.total_packets_received
+            assert not codec.mav.buf
 
 
 @pytest.mark.parametrize(

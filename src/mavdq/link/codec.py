@@ -4,13 +4,15 @@ The dialect is pymavlink's ``all`` (ardupilotmega + development, so PX4's
 ``CURRENT_MODE`` decodes too). Import ``mavlink`` from here for message classes and
 constants, so every part of mavdq speaks the same dialect.
 
-The three messages of every control tick skip pymavlink's generic paths, with the same
-result (tests/link/test_codec_hot_path.py): an ATTITUDE or LOCAL_POSITION_NED that
-arrives as one whole unsigned datagram is unpacked directly instead of by the
-byte-by-byte parser, and SET_ATTITUDE_TARGET is framed by one ``struct`` call. In a
-real-time flight on a loaded machine the generic paths took about 60 µs per sample and
-30 µs per setpoint, all of it between a telemetry datagram and the setpoint answering
-it. Everything else, and everything once signing is on, goes through pymavlink.
+Whole frames skip pymavlink's generic paths, with the same result
+(tests/link/test_codec_hot_path.py): a message that arrives as one whole unsigned
+MAVLink 2 datagram (ATTITUDE and LOCAL_POSITION_NED every tick, and the streams an
+autopilot sends beside them: PX4's ATTITUDE_QUATERNION and GLOBAL_POSITION_INT at
+50 Hz) is unpacked by one ``struct`` call instead of by the byte-by-byte parser, and
+SET_ATTITUDE_TARGET is framed by one ``struct`` call. In a real-time flight on a loaded
+machine the generic paths took about 60 µs per sample and 30 µs per setpoint, all of it
+between a telemetry datagram and the setpoint answering it. Partial frames, MAVLink 1,
+bad CRCs, unknown ids, and everything once signing is on go through pymavlink.
 """
 
 from __future__ import annotations
@@ -44,23 +46,33 @@ _V2_FRAMING = 12
 """a MAVLink 2 frame's header (10 bytes) and CRC (2) around its payload"""
 
 
-def _fixed_layout(cls: Any) -> bool:
-    """No arrays, no strings, wire order = constructor order: the unpacked payload is
-    the constructor's argument list, as pymavlink's ``decode`` builds it."""
-    codes = bytes(cls.native_format)
-    return (
-        all(length == 1 for length in cls.lengths)
-        and list(cls.orders) == list(range(len(cls.orders)))
-        and b"c" not in codes
-    )
+@dataclass(frozen=True, slots=True)
+class _Layout:
+    """How pymavlink's ``decode`` turns a class's unpacked wire tuple into its constructor's
+    arguments: per field in constructor order, where it starts in the tuple and how many
+    elements it has (an array becomes a list, a char array stays one ``bytes``)."""
+
+    cls: Any
+    crc_extra: bytes
+    fields: tuple[tuple[int, int], ...]
+    """(start, length) per constructor argument"""
+    identity: bool
+    """no arrays and wire order = constructor order: the tuple is the argument list"""
+    chars: tuple[int, ...]
+    """constructor arguments that are char fields (their NULs are stripped)"""
 
 
-_HOT_INBOUND: dict[int, tuple[Any, bytes]] = {
-    cls.id: (cls, bytes([cls.crc_extra]))
-    for cls in (mavlink.MAVLink_attitude_message, mavlink.MAVLink_local_position_ned_message)
-    if _fixed_layout(cls)
-}
-"""message id → (class, CRC extra byte) of the telemetry every tick waits for"""
+def _layout(cls: Any) -> _Layout:
+    lengths = list(cls.lengths)
+    starts = [sum(lengths[:i]) for i in range(len(lengths))]
+    fields = tuple((starts[order], lengths[order]) for order in cls.orders)
+    identity = all(n == 1 for n in lengths) and list(cls.orders) == list(range(len(lengths)))
+    chars = tuple(i for i, kind in enumerate(cls.fieldtypes) if kind == "char")
+    return _Layout(cls, bytes([cls.crc_extra]), fields, identity, chars)
+
+
+_LAYOUTS: dict[int, _Layout] = {cls.id: _layout(cls) for cls in mavlink.mavlink_map.values()}
+"""message id → how to build it from a whole frame, for every message of the dialect"""
 _RATE_TARGET = mavlink.MAVLink_set_attitude_target_message
 _RATE_TARGET_CRC_EXTRA = bytes([_RATE_TARGET.crc_extra])
 
@@ -137,17 +149,18 @@ class MavlinkCodec:
 
 
 def _decode_hot(mav: mavlink.MAVLink, data: bytes) -> Message | None:
-    """``data`` as one ATTITUDE or LOCAL_POSITION_NED, built as pymavlink's ``decode``
-    builds it, or None: anything else, and a bad CRC, is left to the parser."""
+    """``data`` as one whole unsigned MAVLink 2 frame of a known message, built as
+    pymavlink's ``decode`` builds it, or None: anything else, and a bad CRC, is left to
+    the parser."""
     size = len(data)
     if size < _V2_FRAMING or data[0] != 0xFD or data[2] != 0 or size != data[1] + _V2_FRAMING:
         return None
-    hot = _HOT_INBOUND.get(data[7] | data[8] << 8 | data[9] << 16)
-    if hot is None:
+    layout = _LAYOUTS.get(data[7] | data[8] << 8 | data[9] << 16)
+    if layout is None:
         return None
-    cls, crc_extra = hot
+    cls = layout.cls
     crc = data[-2] | data[-1] << 8
-    if mavlink.x25crc(bytes(data[1:-2]) + crc_extra).crc != crc:
+    if mavlink.x25crc(bytes(data[1:-2]) + layout.crc_extra).crc != crc:
         return None
     _, mlen, incompat, compat, seq, system, component, id_low, id_high = _HEADER_V2.unpack_from(
         data
@@ -156,7 +169,20 @@ def _decode_hot(mav: mavlink.MAVLink, data: bytes) -> Message | None:
     payload = data[10:-2]
     if mlen < unpacker.size:  # MAVLink 2 drops trailing zero bytes
         payload += bytes(unpacker.size - mlen)
-    msg = cls(*unpacker.unpack_from(payload))
+    wire = unpacker.unpack_from(payload)
+    if layout.identity and not layout.chars:
+        msg = cls(*wire)
+    else:
+        args: list[Any] = [
+            wire[start]
+            if n == 1 or isinstance(wire[start], bytes)
+            else list(wire[start : start + n])
+            for start, n in layout.fields
+        ]
+        for i in layout.chars:
+            if isinstance(args[i], bytes):
+                args[i] = args[i].rstrip(b"\x00")
+        msg = cls(*args)
     msgbuf = bytearray(data)
     msg._signed = False
     msg._msgbuf = msgbuf
