@@ -308,3 +308,32 @@ def test_a_px4_flight_is_not_boosted(identified: Identified) -> None:
     alone.mkdir(exist_ok=True)
     (alone / "flight.tlog").write_bytes((identified.folder / "flight.tlog").read_bytes())
     assert not load_flight(alone).thrust_boosted
+
+
+def test_a_segment_the_flight_cut_short_is_not_complete() -> None:
+    """The mission clock stops (-inf: Ctrl-C, a landing failsafe) mid-multisine: that
+    segment is not counted as run, the ones before it are."""
+    from mavdq.control.registry import make_controller
+    from mavdq.control.types import Reference, VehicleState
+    from mavdq.identify.excited import ExcitedController
+
+    config = load_controller_config(X650)
+    assert config.excitation is not None
+    _, schedule = excitation_mission(config.excitation, ("x",), str(X650))
+    doublets, multisine = schedule.segments
+    now = [0.0]
+    excited = ExcitedController(
+        make_controller("paper", config), schedule, config.excitation.limits, config,
+        lambda: now[0],
+    )  # fmt: skip
+    state = VehicleState((0.0, 0.0, -1.5), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    reference = Reference((0.0, 0.0, -1.5))
+    excited.reset(state, reference)
+    for t in np.arange(doublets.start_s, multisine.start_s + 1.0, 0.01):
+        now[0] = float(t)
+        excited.update(state, reference)
+    now[0] = -math.inf
+    excited.update(state, reference)
+    assert excited.completed == {("x", "doublets")}
+    assert excited.aborted is None
+    assert excited.status().extra[-1] == 0.0  # nothing added once the clock stopped

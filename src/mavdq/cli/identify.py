@@ -286,18 +286,22 @@ class ExcitationUi:
 def _unfinished_refused(
     fits: dict[str, ChannelFit], excited: ExcitedController
 ) -> dict[str, ChannelFit]:
-    """A channel whose doublets or multisine a limit cut short is refused, saying so:
-    its data are not the excitation the fit is meant to see."""
+    """A channel whose doublets or multisine did not run to their end (a limit cut them
+    short, or the flight ended first: Ctrl-C, a failsafe) is refused, saying so: its data
+    are not the excitation the fit is meant to see."""
     from dataclasses import replace
 
-    if excited.aborted is None:
-        return fits
+    why = (
+        f"excitation aborted ({excited.aborted})"
+        if excited.aborted is not None
+        else "the flight ended before this channel's excitation did"
+    )
     out = dict(fits)
     for name, fit in fits.items():
         channel = name.removesuffix("-b1")
         done = {kind for ch, kind in excited.completed if ch == channel}
         if done != {"doublets", "multisine"}:
-            out[name] = replace(fit, refusal=f"excitation aborted ({excited.aborted})")
+            out[name] = replace(fit, refusal=why)
     return out
 
 

@@ -379,7 +379,7 @@ class ExcitationSettings(StrictModel):
     hover_height_m: PositiveFloat = Field(description="hover height above the take-off point")
     takeoff_s: PositiveFloat = Field(description="shaped climb time")
     settle_s: NonNegativeFloat = Field(description="hover before the first channel's doublets")
-    rest_s: NonNegativeFloat = Field(description="hover after each doublet train and multisine")
+    rest_s: PositiveFloat = Field(description="hover after each doublet train and multisine")
     doublets: Annotated[int, Field(ge=1, le=100)] = Field(description="doublets per channel")
     doublet_gap_s: NonNegativeFloat = Field(description="rest after each doublet")
     multisine_s: PositiveFloat = Field(description="length of each channel's multisine")

@@ -95,7 +95,7 @@ class ExcitedController:
         self._last = 0.0
         t = self._clock()
         segment, value = self.schedule.at(t)
-        self._note_finished(segment)
+        self._note_finished(segment, t)
         if segment is None or self.aborted is not None:
             return setpoint
         breach = self._breach(state, reference)
@@ -123,9 +123,16 @@ class ExcitedController:
 
     # --- internals ---------------------------------------------------------------------
 
-    def _note_finished(self, segment: Segment | None) -> None:
+    def _note_finished(self, segment: Segment | None, t: float) -> None:
+        """The segment left behind is complete if its time ran out (not when the mission
+        clock stopped: an abort or a landing failsafe mid-segment)."""
         current = self._current
-        if current is not None and segment is not current and self.aborted is None:
+        if (
+            current is not None
+            and segment is not current
+            and self.aborted is None
+            and t >= current.end_s
+        ):
             self.completed.add((current.channel, current.kind))
         self._current = segment
 
