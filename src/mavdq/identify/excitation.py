@@ -161,8 +161,12 @@ def build_schedule(
     t = start_s
     for channel in channels:
         doublets, multisine = channel_signals(settings, channel)
-        for kind, signal in (("doublets", doublets), ("multisine", multisine)):
-            segment = Segment(channel, kind, t, signal.duration_s)  # type: ignore[arg-type]
+        pair: tuple[tuple[SegmentKind, Doublets | Multisine], ...] = (
+            ("doublets", doublets),
+            ("multisine", multisine),
+        )
+        for kind, signal in pair:
+            segment = Segment(channel, kind, t, signal.duration_s)
             segments.append(segment)
             signals[(channel, segment.kind)] = signal
             t = segment.end_s + settings.rest_s
