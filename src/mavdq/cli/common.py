@@ -21,6 +21,8 @@ if TYPE_CHECKING:
 
     from rich.console import Console
 
+    from mavdq.service.runner import Backend, LinkChoice
+
     Subparsers = argparse._SubParsersAction[argparse.ArgumentParser]
     """what ``register(subparsers)`` of each sub-command module adds its parser to"""
 
@@ -98,6 +100,34 @@ def new_flight_folder(root: Path, name: str) -> Path:
         suffix += 1
         folder = root / f"{stamp}-{name}-{suffix}"
     return folder
+
+
+def link_choice(args: argparse.Namespace, backend: Backend = "pymavlink") -> LinkChoice:
+    """Where ``fly`` and ``identify`` fly, from the link and mock options: the built-in mock
+    without ``--connect``; the signing key loaded; options that do not go together refused."""
+    from mavdq.link.codec import SigningKey
+    from mavdq.service.runner import LinkChoice
+
+    if args.connect is None and args.baud is not None:
+        raise UserError("--baud needs --connect with a serial device")
+    if args.connect is not None and args.realtime:
+        raise UserError("--realtime is for the built-in mock; a real link is always real time")
+    signing = None
+    if args.signing_key is not None:
+        from mavdq.link.signing import load_secret
+
+        signing = SigningKey(load_secret(args.signing_key))
+    return LinkChoice(
+        url=args.connect,
+        baud=args.baud,
+        sysid=args.sysid,
+        mock_autopilot=args.autopilot or "px4",
+        mock_scenario=args.scenario,
+        mock_seed=args.seed,
+        realtime=args.realtime,
+        signing=signing,
+        backend=backend,
+    )
 
 
 def check_sysid(sysid: int | None) -> None:

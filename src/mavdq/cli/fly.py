@@ -22,6 +22,7 @@ from mavdq.cli.common import (
     add_mock_options,
     check_seed,
     check_sysid,
+    link_choice,
     new_flight_folder,
 )
 from mavdq.control.names import CONTROLLER_NAMES, DEFAULT_CONTROLLER
@@ -234,12 +235,11 @@ def _check_outputs(log_dir: Path, report: Path | None) -> None:
 def run(args: argparse.Namespace) -> int:
     from mavdq.config import load_controller_config
     from mavdq.config.loader import resolve_path
-    from mavdq.link.codec import SigningKey
     from mavdq.link.connection import parse_connection
     from mavdq.mission import load_mission
     from mavdq.mission.loader import mission_config_path
     from mavdq.service.flight import FlightPlan
-    from mavdq.service.runner import LinkChoice, check_link, fly, write_report
+    from mavdq.service.runner import check_link, fly, write_report
 
     _check_options(args)
     mission_path = resolve_path(args.mission, kind="missions")
@@ -250,15 +250,7 @@ def run(args: argparse.Namespace) -> int:
         else mission_config_path(mission_path, mission)
     )
     config = load_controller_config(config_path)
-    if args.connect is None and args.baud is not None:
-        raise UserError("--baud needs --connect with a serial device")
-    if args.connect is not None and args.realtime:
-        raise UserError("--realtime is for the built-in mock; a real link is always real time")
-    signing = None
-    if args.signing_key is not None:
-        from mavdq.link.signing import load_secret
-
-        signing = SigningKey(load_secret(args.signing_key))
+    link = link_choice(args, args.backend)
     builtin = args.connect is None
     log_dir = new_flight_folder(args.log_dir, mission.name)
     _check_outputs(log_dir, args.report)
@@ -277,20 +269,9 @@ def run(args: argparse.Namespace) -> int:
         resume=args.resume,
         param_sets=tuple(args.set_param),
     )
-    link = LinkChoice(
-        url=args.connect,
-        baud=args.baud,
-        sysid=args.sysid,
-        mock_autopilot=args.autopilot or "px4",
-        mock_scenario=args.scenario,
-        mock_seed=args.seed,
-        realtime=args.realtime,
-        signing=signing,
-        backend=args.backend,
-    )
     check_link(plan, link)  # before the serial budget: a backend refusal names the option
     ui = ConsoleUi(args.quiet)
-    _serial_budget(plan.connection, config, signing is not None, ui)
+    _serial_budget(plan.connection, config, link.signing is not None, ui)
     try:
         outcome = fly(plan, link, ui)
     finally:

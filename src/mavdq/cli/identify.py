@@ -23,6 +23,7 @@ from mavdq.cli.common import (
     add_mock_options,
     check_seed,
     check_sysid,
+    link_choice,
     new_flight_folder,
 )
 from mavdq.errors import UserError
@@ -138,32 +139,12 @@ def _fly_identification(
     """The identification flight the options ask for: its log folder, and the controller
     that excited it (what it finished, whether a limit cut it short)."""
     from mavdq.cli.common import ConsoleUi
-    from mavdq.link.codec import SigningKey
     from mavdq.link.connection import parse_connection
-    from mavdq.service.runner import LinkChoice
 
     check_sysid(args.sysid)
     check_seed(args.seed)
-    if args.connect is None and args.baud is not None:
-        raise UserError("--baud needs --connect with a serial device")
-    if args.connect is not None and args.realtime:
-        raise UserError("--realtime is for the built-in mock; a real link is always real time")
-    signing = None
-    if args.signing_key is not None:
-        from mavdq.link.signing import load_secret
-
-        signing = SigningKey(load_secret(args.signing_key))
+    link = link_choice(args)
     builtin = args.connect is None
-    link = LinkChoice(
-        url=args.connect,
-        baud=args.baud,
-        sysid=args.sysid,
-        mock_autopilot=args.autopilot or "px4",
-        mock_scenario=args.scenario,
-        mock_seed=args.seed,
-        realtime=args.realtime,
-        signing=signing,
-    )
     ui = ConsoleUi(args.quiet)
     log_dir, excited, failsafes = identification_flight(
         base,

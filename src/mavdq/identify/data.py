@@ -28,6 +28,7 @@ from mavdq.identify.fit import (
     fit_rate_channel,
     fit_translation,
 )
+from mavdq.link.codec import mavlink
 
 Array = NDArray[np.float64]
 SIGNALS = (
@@ -52,6 +53,9 @@ EXCITE_PREFIX = "excite "
 """an identification flight's excitation phases: ``excite x: doublets`` and so on
 (:mod:`mavdq.identify.excited`)"""
 REST_PHASE = "rest"
+_AUTOPILOT_INVALID = mavlink.MAV_AUTOPILOT_INVALID
+"""a ground station's HEARTBEAT (mavdq's own in the tlog)"""
+_AUTOPILOT_ARDUPILOT = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
 AIRBORNE_M = 0.1
 """above the first sample's height by this much: in the air (the ground contact is not
 the model)"""
@@ -111,7 +115,7 @@ def load_flight(folder: Path) -> FlightSeries:
             boosted = _ardupilot_by_tlog(tlog_path)
         return replace(series, thrust_boosted=bool(boosted))
     if tlog_path.is_file():
-        return replace(_from_tlog(tlog_path), thrust_boosted=bool(_ardupilot_by_tlog(tlog_path)))
+        return _from_tlog(tlog_path)
     raise UserError(f"{folder}: no flight.csv or flight.tlog in it (not a flight folder?)")
 
 
@@ -129,13 +133,12 @@ def _ardupilot_by_report(path: Path) -> bool | None:
 def _ardupilot_by_tlog(path: Path) -> bool | None:
     """Whether the first autopilot HEARTBEAT in the tlog is ArduPilot's (None: none read)."""
     from pymavlink import mavutil
-    from pymavlink.dialects.v20 import common
 
     try:
         log = mavutil.mavlink_connection(str(path), dialect="common")
         while (msg := log.recv_match(type="HEARTBEAT")) is not None:
-            if msg.autopilot != common.MAV_AUTOPILOT_INVALID:
-                return bool(msg.autopilot == common.MAV_AUTOPILOT_ARDUPILOTMEGA)
+            if msg.autopilot != _AUTOPILOT_INVALID:
+                return bool(msg.autopilot == _AUTOPILOT_ARDUPILOT)
     except Exception:  # a truncated tlog: what came before it decides, else unknown
         return None
     return None
@@ -190,14 +193,18 @@ def _from_tlog(path: Path) -> FlightSeries:
     columns: dict[str, list[float]] = {c: [] for c in SIGNALS}
     good: list[bool] = []
     last_att_used = -2
-    types = ["ATTITUDE", "LOCAL_POSITION_NED", "SET_ATTITUDE_TARGET"]
+    types = ["ATTITUDE", "LOCAL_POSITION_NED", "SET_ATTITUDE_TARGET", "HEARTBEAT"]
+    ardupilot: bool | None = None
     try:
         while True:
             msg = log.recv_match(type=types)
             if msg is None:
                 break
             kind = msg.get_type()
-            if kind == "ATTITUDE":
+            if kind == "HEARTBEAT":
+                if ardupilot is None and msg.autopilot != _AUTOPILOT_INVALID:
+                    ardupilot = msg.autopilot == _AUTOPILOT_ARDUPILOT
+            elif kind == "ATTITUDE":
                 att = (msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed, msg.yawspeed)
                 att_seen += 1
             elif kind == "LOCAL_POSITION_NED":
@@ -227,7 +234,8 @@ def _from_tlog(path: Path) -> FlightSeries:
         )
     signals = {c: np.array(v) for c, v in columns.items()}
     flying = signals["sp_thrust"] > 0.0
-    return _airborne(signals, flying, np.array(good), f"{path}")
+    series = _airborne(signals, flying, np.array(good), f"{path}")
+    return replace(series, thrust_boosted=bool(ardupilot))
 
 
 def _airborne(
