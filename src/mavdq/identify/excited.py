@@ -66,7 +66,6 @@ class ExcitedController:
         self.log_columns = (*inner.log_columns, EXCITATION_COLUMN)
         self.aborted: str | None = None
         """why the excitation ended early (None: it ran, or is running, to the end)"""
-        self.aborted_at_s: float | None = None
         self.completed: set[tuple[ChannelName, str]] = set()
         """(channel, kind) segments that ran to their end without a breach"""
         self._last = 0.0
@@ -101,7 +100,6 @@ class ExcitedController:
         breach = self._breach(state, reference)
         if breach is not None:
             self.aborted = f"{breach} while exciting {segment.channel} ({segment.kind})"
-            self.aborted_at_s = t
             self._current = None
             return setpoint
         assert isinstance(setpoint, RateSetpoint)
