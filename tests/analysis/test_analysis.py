@@ -23,7 +23,7 @@ from mavdq.control.compensator import compensator_realisation
 from mavdq.model import CHANNELS, channel_models
 
 
-@pytest.mark.parametrize("config_name", ["x650", "paper"])
+@pytest.mark.parametrize("config_name", ["x650", pytest.param("paper", marks=pytest.mark.slow)])
 def test_gamma_falls_as_f_grows(config_name, request) -> None:
     """γ of the tracking error falls for f = 1, 2, 5, 10, 20 on every channel; the full γ
     (every state of e_i) falls once f passes the fastest closed-loop pole."""

@@ -298,7 +298,10 @@ def _fly(mission_name: str, tmp_path: Path, scenario: str = "default") -> dict[s
     return outcome.report
 
 
-@pytest.mark.parametrize("mission_name", ["hover", "step_x", "circle"])
+@pytest.mark.parametrize(
+    "mission_name",
+    [pytest.param(name, marks=pytest.mark.slow) for name in ("hover", "circle")] + ["step_x"],
+)
 def test_the_cascade_flies_the_missions_in_lockstep(mission_name: str, tmp_path: Path) -> None:
     report = _fly(mission_name, tmp_path)
     assert report["passed"], report

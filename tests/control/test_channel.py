@@ -46,7 +46,7 @@ def _all_channels(config):
         yield ch, models[ch], gains.K, gains.f, 1.0 / config.loop_rate_hz
 
 
-@pytest.mark.parametrize("config_name", ["x650", "paper"])
+@pytest.mark.parametrize("config_name", ["x650", pytest.param("paper", marks=pytest.mark.slow)])
 def test_compensator_drives_e1_to_zero_and_nominal_leaves_fvt_offset(config_name, request) -> None:
     config = request.getfixturevalue(config_name)
     delta = 0.05

@@ -159,6 +159,7 @@ def test_the_paper_compensator_removes_the_height_offset_mass_error_leaves(
     assert _steady(paper, "z") < 0.01
 
 
+@pytest.mark.slow
 def test_extended_is_no_worse_than_paper_on_a_calm_or_default_day(tmp_path: Path) -> None:
     """Calm: the same (nothing to reject). Default (sensor noise, telemetry gaps): the hover
     costs a tenth of a millimetre of RMS at most (position noise reaches the attitude

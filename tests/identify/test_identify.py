@@ -217,6 +217,7 @@ def test_mock_rate_loop_total_lag_matches_its_measured_figure(flown: Path) -> No
         assert total == pytest.approx(MOCK_TAU_S + MOCK_DELAY_S, rel=0.10), fit.summary()
 
 
+@pytest.mark.slow
 def test_identify_twice_gives_the_same_config(
     flown: Path, identified: Path, tmp_path: Path
 ) -> None:

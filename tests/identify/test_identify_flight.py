@@ -71,7 +71,16 @@ class _Recording:
         pass
 
 
-@pytest.fixture(scope="module", params=VARIANTS, ids=[v.name for v in VARIANTS])
+def _variant_param(variant: Variant) -> object:
+    """A variant as a fixture parameter: each on its own worker (its tests' group joins the
+    module's), and every one but x650 left out of the quick run (``slow``)."""
+    marks = [pytest.mark.xdist_group(variant.name)]
+    if variant.name != "x650":
+        marks.append(pytest.mark.slow)
+    return pytest.param(variant, marks=marks, id=variant.name)
+
+
+@pytest.fixture(scope="module", params=[_variant_param(v) for v in VARIANTS])
 def identified(
     request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
 ) -> Identified:
@@ -228,6 +237,7 @@ def _identify_tune_fly(run: Identified, tmp_path: Path) -> list[dict[str, object
     ]
 
 
+@pytest.mark.slow
 def test_identify_tune_fly_passes_hover_step_x_and_circle_on_each_variant(
     identified: Identified, tmp_path: Path
 ) -> None:
@@ -236,6 +246,7 @@ def test_identify_tune_fly_passes_hover_step_x_and_circle_on_each_variant(
         assert report["failsafes"] == []
 
 
+@pytest.mark.slow
 def test_from_a_config_with_tau_doubled_and_hover_thrust_20_percent_off(
     from_wrong: Identified, tmp_path: Path
 ) -> None:
@@ -245,6 +256,7 @@ def test_from_a_config_with_tau_doubled_and_hover_thrust_20_percent_off(
         assert report["passed"], (report["mission"], report["axes"], report["criteria_missed"])
 
 
+@pytest.mark.slow
 def test_a_limit_ends_the_excitation_in_a_plain_hover_and_refuses_the_rest(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -281,6 +293,7 @@ def test_a_config_without_an_excitation_section_is_one_line(
     assert len(err) == 1 and "no excitation: section" in err[0], err
 
 
+@pytest.mark.slow
 def test_on_the_ardupilot_mock_the_fit_knows_the_thrust_is_boosted(tmp_path: Path) -> None:
     from mavdq.service.runner import LinkChoice
 

@@ -49,7 +49,11 @@ def _pngs(folder: Path) -> dict[str, int]:
 @pytest.mark.parametrize(
     ("write", "expected"),
     [
-        (write_short_hover, ["attitude.png", "inputs.png", "positions.png"]),
+        pytest.param(
+            write_short_hover,
+            ["attitude.png", "inputs.png", "positions.png"],
+            marks=pytest.mark.slow,  # the circle draws the same figures and its path
+        ),
         (write_short_circle, ["attitude.png", "inputs.png", "path_xy.png", "positions.png"]),
     ],
     ids=["hover", "circle"],

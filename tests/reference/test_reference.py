@@ -49,7 +49,7 @@ def test_raw_step_jumps() -> None:
 
 def test_circle_derivatives_and_radius() -> None:
     circle = Circle((1.0, 2.0, -1.0), 1.0, 2 * np.pi / 10.0, 3.0, 0.0, 20.0)
-    times = np.linspace(0.0, 20.0, 200_001)
+    times = np.linspace(0.0, 20.0, 40_001)
     values = _stack(circle, times)
     _check_derivatives(values, times[1] - times[0], atol=2e-3)
     radii = np.hypot(values[:, 0, 0] - 1.0, values[:, 0, 1] - 2.0)

@@ -23,6 +23,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import all as mavlink
@@ -327,6 +328,7 @@ def test_any_telemetry_values_reach_only_sane_setpoints(telemetry: list[Any]) ->
         assert r.sink.count == taken  # every tick's setpoint went through the check
 
 
+@pytest.mark.slow
 def test_memory_stays_bounded_over_a_long_hostile_stream() -> None:
     """1.5 MB of mutated traffic, split so that reads seldom end on a packet boundary (the
     case that made pymavlink keep every byte: fixed in MavlinkCodec.decode): the heap

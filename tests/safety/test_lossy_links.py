@@ -41,6 +41,7 @@ def test_preflight_goes_on_every_seed_of_a_lossy_link(loss: float) -> None:
     assert max(attempts for _, attempts, _ in log.requests) > 1  # and the link did lose some
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("loss", LOSS_LEVELS)
 def test_a_short_hover_is_flown_and_passes_on_every_seed_of_a_lossy_link(
     loss: float, tmp_path: Path

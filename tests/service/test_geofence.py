@@ -504,7 +504,7 @@ def _speed_at_the_margin(mission_path: Path, limit: float) -> float:
     return math.hypot(*passing.velocity[:2])
 
 
-@pytest.mark.parametrize("speed", [1.0, 3.0, 5.0])
+@pytest.mark.parametrize("speed", [pytest.param(1.0, marks=pytest.mark.slow), 3.0, 5.0])
 def test_a_leg_flown_straight_at_the_fence_stops_inside_it(tmp_path: Path, speed: float) -> None:
     """A 10 m leg north with the fence 5 m out: the shaped leg passes the margin at its
     peak speed, 1, 3 or 5 m/s. The mock's true position never crosses the fence; at

@@ -103,6 +103,7 @@ class _Quiet:
         pass
 
 
+@pytest.mark.slow
 def test_paper_gains_through_the_torque_input(tmp_path: Path) -> None:
     """Table 1 and Section 5's gains, flown through the mock's in-process torque input.
 
@@ -121,6 +122,7 @@ def test_paper_gains_through_the_torque_input(tmp_path: Path) -> None:
     assert report["passed"] is False
 
 
+@pytest.mark.slow
 def test_paper_gains_with_redesigned_height_pass_hover(tmp_path: Path) -> None:
     config = REPO / "configs/paper-table1-kz-redesigned.yaml"
     plan = _plan(HOVER, tmp_path, config)

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from lockstep_harness import fly_scenario
 from mavdq.sim.physics.params import load_mock_config
 
@@ -22,6 +24,7 @@ def _errors(report: dict) -> list[float]:
             ("rms", "steady_max_abs")]  # fmt: skip
 
 
+@pytest.mark.slow
 def test_every_scenario_but_calm_changes_the_hovers_errors(tmp_path: Path) -> None:
     names = load_mock_config(MOCK).scenario_names
     assert "calm" in names

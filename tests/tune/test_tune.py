@@ -50,6 +50,10 @@ def _same_poles(achieved: np.ndarray, asked: list[complex], rtol: float = 1e-4) 
     return design.poles_match(achieved, np.asarray(asked), rtol)
 
 
+TUNED_ONCE = pytest.mark.xdist_group("tune-defaults")
+"""the tests of the module's one default tune, on one worker: it is built once, not per worker"""
+
+
 @pytest.fixture(scope="module")
 def tuned(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
     """``mavdq tune configs/x650.yaml --out`` with every default, once for the module."""
@@ -62,6 +66,7 @@ def tuned(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
 # --- x650 reproduced -------------------------------------------------------------------------
 
 
+@TUNED_ONCE
 def test_defaults_reproduce_x650s_gains(tuned: tuple[Path, str], x650: ControllerConfig) -> None:
     """K_x, K_y, K_z within 1e-3 of x650's. K_ψ is docs/gain-design.md's own script's
     [2, 0.6] (poles -2, -1/τ_ψ): x650 has [1.998, 0.599], placed with -1/τ_ψ rounded to
@@ -82,6 +87,7 @@ def test_defaults_reproduce_x650s_gains(tuned: tuple[Path, str], x650: Controlle
         assert _same_poles(_poles(config, ch), asked), ch
 
 
+@TUNED_ONCE
 def test_defaults_take_the_largest_f_the_rules_allow_on_the_fine_grid(
     tuned: tuple[Path, str], x650: ControllerConfig
 ) -> None:
@@ -123,6 +129,7 @@ def test_on_the_grid_of_gain_design_md_the_rule_gives_x650s_f_except_yaw(
     assert delay_margin(models["yaw"], yaw_K, 4.0) == pytest.approx(0.30, abs=0.005)
 
 
+@TUNED_ONCE
 def test_the_trade_off_table_marks_the_chosen_row(tuned: tuple[Path, str]) -> None:
     stdout = tuned[1]
     x_table = stdout[stdout.index("x, y: what f costs") :]
@@ -137,6 +144,7 @@ def test_the_trade_off_table_marks_the_chosen_row(tuned: tuple[Path, str]) -> No
 # --- the written config ------------------------------------------------------------------------
 
 
+@TUNED_ONCE
 def test_the_written_config_loads_and_passes_analyze(
     tuned: tuple[Path, str], capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -150,6 +158,7 @@ def test_the_written_config_loads_and_passes_analyze(
     assert "NO" not in capsys.readouterr().out
 
 
+@TUNED_ONCE
 def test_only_the_gain_lines_change_and_every_comment_stays(tuned: tuple[Path, str]) -> None:
     text = tuned[0].read_text()
     header, _, body = text.partition("# X650-class quadrotor")
@@ -168,6 +177,7 @@ def test_only_the_gain_lines_change_and_every_comment_stays(tuned: tuple[Path, s
     assert written == original  # extended.f_o kept at 1.5, cascade at PX4's defaults
 
 
+@TUNED_ONCE
 def test_the_tuned_config_flies_the_hover_on_the_mock(
     tuned: tuple[Path, str], tmp_path: Path
 ) -> None:
