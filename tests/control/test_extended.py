@@ -162,8 +162,8 @@ def test_the_paper_compensator_removes_the_height_offset_mass_error_leaves(
 @pytest.mark.slow
 def test_extended_is_no_worse_than_paper_on_a_calm_or_default_day(tmp_path: Path) -> None:
     """Calm: the same (nothing to reject). Default (sensor noise, telemetry gaps): the hover
-    costs a tenth of a millimetre of RMS at most (position noise reaches the attitude
-    shift through F_o·G_t⁻¹'s feed-through f_o²), and a step is flown better."""
+    costs a tenth of a millimetre of RMS at most (position noise below f_o, where F_o·G_t⁻¹
+    differentiates the position twice: docs/extended.md), and a step is flown better."""
     step_x = REPO / "missions" / "step_x.yaml"
     for scenario in ("calm", "default"):
         for mission in (HOVER, step_x):
