@@ -47,3 +47,54 @@ async def test_closing_while_a_write_waits_for_a_thread_keeps_every_row(
     await closing
     rows = (tmp_path / "flight.csv").read_text().splitlines()[1:]
     assert len(rows) == 40
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full (Linux)")
+def test_a_log_that_cannot_be_written_in_flight_ends_the_log_not_the_flight(
+    tmp_path: Path,
+) -> None:
+    """flight.csv and flight.tlog on a full disk (/dev/full: every write is ENOSPC once
+    the file object flushes): each failure is one failsafe line, the vehicle flies its
+    mission and lands, and the report, on another disk, says why it did not pass."""
+    from mavdq.config import load_controller_config
+    from mavdq.mission import load_mission
+    from mavdq.mission.loader import mission_config_path
+    from mavdq.service.flight import FlightPlan
+    from mavdq.service.runner import LinkChoice, fly, write_report
+
+    hover = Path(__file__).resolve().parents[2] / "missions" / "hover.yaml"
+    mission = load_mission(hover)
+    config_path = mission_config_path(hover, mission)
+    log_dir = tmp_path / "flight"
+    log_dir.mkdir()
+    for name in ("flight.csv", "flight.tlog"):
+        (log_dir / name).symlink_to("/dev/full")
+    plan = FlightPlan(
+        mission=mission,
+        mission_path=str(hover),
+        config=load_controller_config(config_path),
+        config_path=str(config_path),
+        log_dir=log_dir,
+        arm_allowed=True,
+        builtin_mock=True,
+    )
+    lines: list[str] = []
+
+    class Ui:
+        def status(self, text: str) -> None:
+            lines.append(text)
+
+        def progress(self, *_args: object) -> None:
+            pass
+
+    outcome = fly(plan, LinkChoice(url=None), Ui())
+    failed = [f for f in outcome.report["failsafes"] if f.startswith("log write failed")]
+    assert len(failed) == 2, outcome.report["failsafes"]
+    assert any("flight.csv: No space left on device" in f for f in failed), failed
+    assert any("flight.tlog: No space left on device" in f for f in failed), failed
+    assert "landed and disarmed" in lines
+    assert outcome.report["passed"] is False and outcome.exit_code == 1
+    assert outcome.report["axes"]["z"]["steady_max_abs"] < 0.05  # flown as ever
+    report = tmp_path / "elsewhere" / "report.json"
+    write_report(outcome, report)
+    assert report.stat().st_size > 0

@@ -1,6 +1,7 @@
-"""What Ctrl-C / SIGTERM does at each stage of the one flight sequence (service/runner.py),
-whichever backend carries it: before arming it stops at once, once armed it holds then
-lands, during the landing it changes nothing and the report is still written.
+"""What Ctrl-C / SIGTERM / SIGHUP does at each stage of the one flight sequence
+(service/runner.py), whichever backend carries it: before arming it stops at once (and
+disarms if the arm command went out), once armed it holds then lands, during the landing
+it changes nothing and the report is still written.
 
 The signal is real (``os.kill`` of this process, taken by the handler ``fly`` installs),
 sent from the flight's own status line at the stage named; the flight is the built-in
@@ -10,9 +11,11 @@ mock in lockstep.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import os
 import signal
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -21,6 +24,7 @@ from mavdq.mission import load_mission
 from mavdq.mission.loader import mission_config_path
 from mavdq.service.flight import FlightPlan
 from mavdq.service.runner import LinkChoice, fly
+from mavdq.sim.autopilot import build_autopilot
 
 REPO = Path(__file__).resolve().parents[2]
 HOVER = REPO / "missions" / "hover.yaml"
@@ -66,14 +70,38 @@ def _plan(tmp_path: Path) -> FlightPlan:
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_signal_before_arming_stops_at_once(tmp_path: Path, signum: int) -> None:
-    ui = SignalAt("arming", signum)
+    ui = SignalAt("streaming setpoints", signum)
     with pytest.raises(KeyboardInterrupt):
         fly(_plan(tmp_path), LinkChoice(url=None), ui)
     assert ui.sent
+    assert not any(line.startswith(("arming", "landing", "stopped while")) for line in ui.lines)
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_a_signal_while_arming_disarms_the_vehicle_before_stopping(
+    tmp_path: Path, flavour: str
+) -> None:
+    """The arm command goes out before the armed HEARTBEAT comes back: stopped in between,
+    the vehicle would be left armed on the ground with nobody commanding it."""
+    mocks: list[Any] = []
+
+    def build() -> Any:
+        mocks.append(build_autopilot(flavour))  # type: ignore[arg-type]
+        return mocks[-1]
+
+    ui = SignalAt("arming", signal.SIGINT)
+    plan = dataclasses.replace(_plan(tmp_path), set_params=True)  # ArduPilot's GUID_* too
+    with pytest.raises(KeyboardInterrupt):
+        fly(plan, LinkChoice(url=None, mock_autopilot=flavour, mock_builder=build), ui)
+    assert ui.sent
+    assert "stopped while arming: disarming" in ui.lines and "disarmed" in ui.lines, ui.lines
+    assert not mocks[0].armed
     assert not any(line.startswith("landing") for line in ui.lines)
 
 
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize(
+    "signum", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP], ids=["SIGINT", "SIGTERM", "SIGHUP"]
+)
 def test_a_signal_in_flight_holds_then_lands(tmp_path: Path, signum: int) -> None:
     ui = SignalAt("flying hover", signum)
     outcome = fly(_plan(tmp_path), LinkChoice(url=None), ui)

@@ -4,7 +4,8 @@ Each record is an 8-byte big-endian UNIX timestamp in microseconds followed by o
 raw packet exactly as it crossed the wire. The endpoint calls the writer
 synchronously with each packet; the writer only appends to a buffer, and a task
 writes the buffer out through aiofiles every ``flush_period_s``, so disk latency
-never reaches the receive or send path.
+never reaches the receive or send path. A write that fails (a full disk, a pulled card)
+ends the recording, told once through ``on_write_error``; the link goes on.
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ from types import TracebackType
 from typing import TYPE_CHECKING
 
 import aiofiles
+
+from mavdq.errors import UserError
 
 if TYPE_CHECKING:
     from aiofiles.threadpool.binary import AsyncBufferedIOBase
@@ -42,6 +45,9 @@ class TlogWriter:
         self.path = Path(path)
         self.flush_period_s = flush_period_s
         self.records = 0
+        self.write_error: str | None = None
+        """why the tlog stopped being written (None: it did not)"""
+        self.on_write_error: Callable[[str], None] | None = None
         self._buffer = bytearray()
         self._file: AsyncBufferedIOBase | None = None
         self._task: asyncio.Task[None] | None = None
@@ -55,8 +61,11 @@ class TlogWriter:
         self.records += 1
 
     async def start(self) -> TlogWriter:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = await aiofiles.open(self.path, "wb")
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._file = await aiofiles.open(self.path, "wb")
+        except OSError as exc:
+            raise UserError(f"cannot write the tlog {self.path}: {exc.strerror}") from None
         self._task = asyncio.create_task(self._flush_loop(), name=f"tlog {self.path.name}")
         return self
 
@@ -65,8 +74,21 @@ class TlogWriter:
         if not self._buffer or self._file is None:
             return
         chunk, self._buffer = bytes(self._buffer), bytearray()
-        await self._file.write(chunk)
-        await self._file.flush()
+        try:
+            await self._file.write(chunk)
+            await self._file.flush()
+        except OSError as exc:
+            self._failed(exc)
+
+    def _failed(self, exc: OSError) -> None:
+        """A write failed: recording ends here (packets stop being kept), once, told."""
+        if self.write_error is not None:
+            return
+        self.write_error = f"{self.path}: {exc.strerror or exc}"
+        self._closed = True
+        self._buffer.clear()
+        if self.on_write_error is not None:
+            self.on_write_error(self.write_error)
 
     async def close(self) -> None:
         """Stop recording, write the rest, close the file; idempotent."""
@@ -76,7 +98,10 @@ class TlogWriter:
             await self._task  # its last round writes what is left
             self._task = None
         if self._file is not None:
-            await self._file.close()
+            try:
+                await self._file.close()
+            except OSError as exc:
+                self._failed(exc)
             self._file = None
 
     async def _flush_loop(self) -> None:

@@ -96,6 +96,10 @@ class FlightBackend(Protocol):
 
     async def arm(self) -> None: ...
 
+    async def disarm(self) -> None:
+        """Disarm, confirmed: a flight stopped between its arm command and the armed state."""
+        ...
+
     def watch_link(self, watching: bool) -> None:
         """Start (mavdq commands the vehicle now) or stop the link-loss watch."""
         ...

@@ -122,6 +122,8 @@ class Flight:
         self.loop: ControlLoop | None = None
         self.flown = False
         """True from arming on: a signal then lands the vehicle instead of cancelling"""
+        self._arm_sent = False
+        """the arm command has gone out: from here an unflown end disarms (:meth:`_finish`)"""
         self._abort = asyncio.Event()
         self._abort_reason = ""
         self._takeover = asyncio.Event()
@@ -167,6 +169,7 @@ class Flight:
             plan.config.flight.log_flush_period_s,
             truth=plan.truth is not None,
         )
+        recorder.on_write_error = self.log_write_failed
         await recorder.start()
         loop = self._make_loop(controller, state, backend.setpoint_sink(), recorder)
         unsubscribe = backend.attach(loop, self)
@@ -176,18 +179,23 @@ class Flight:
             self._compile_from(state)
             loop.start()
             self.ui.status(f"streaming setpoints; entering {target.profile} offboard mode")
+            self._stop_if_interrupted()
             await backend.enter_offboard(loop)
+            self._stop_if_interrupted()
             self.ui.status("arming")
+            self._arm_sent = True
             await backend.arm()
             self.flown = True
             backend.watch_link(True)
             await self._fly_mission(loop, state)
         finally:
-            await self._finish(loop)
-            backend.watch_link(False)
-            for cancel in unsubscribe:
-                cancel()
-            await recorder.close()
+            try:
+                await self._finish(loop)
+            finally:
+                backend.watch_link(False)
+                for cancel in unsubscribe:
+                    cancel()
+                await recorder.close()
         return self._outcome(
             controller,
             backend.autopilot_label(),
@@ -222,10 +230,22 @@ class Flight:
         return loop.mission_time()
 
     def abort(self, reason: str) -> None:
-        """Ctrl-C / SIGTERM: hold, then land (never an abrupt cut)."""
+        """Ctrl-C / SIGTERM / SIGHUP: hold, then land (never an abrupt cut); before arming,
+        stop (:meth:`_stop_if_interrupted`)."""
         if not self._abort.is_set():
             self._abort_reason = reason
             self._abort.set()
+
+    def _stop_if_interrupted(self) -> None:
+        """A signal before arming cancels the flight's task; where an await swallowed that
+        cancellation, the flight stops here, before it commands the next stage."""
+        if self._abort.is_set() and not self.flown:
+            raise asyncio.CancelledError
+
+    def log_write_failed(self, error: str) -> None:
+        """A log file stopped being written in flight (a full disk, a pulled card): a
+        failsafe line; the flight goes on to its landing and its report."""
+        self.failsafe(f"log write failed: {error}; flying on without it")
 
     def failsafe(self, text: str) -> None:
         if text not in self.failsafes:
@@ -363,9 +383,12 @@ class Flight:
         self.ui.progress(t, compiled.duration, window.name, self.errors.errors[-1])
 
     async def _finish(self, loop: ControlLoop) -> None:
-        """Takeover or never flown: stop at once. Abort: hold, then land. Else land."""
+        """Takeover or never flown: stop at once (disarming if the arm command went out).
+        Abort: hold, then land. Else land."""
         if self._takeover.is_set() or not self.flown or self._link_down.is_set():
             loop.stop()  # the pilot or the autopilot's failsafe has it, or we never flew
+            if not self.flown and self._arm_sent and not self._link_down.is_set():
+                await self._disarm_unflown()
             return
         self._hold_here(loop)
         if self._abort.is_set():
@@ -393,6 +416,21 @@ class Flight:
             self.ui.status("landed and disarmed")
         else:
             self.failsafe(f"not disarmed within {limit:g} s of landing")
+
+    async def _disarm_unflown(self) -> None:
+        """Stopped between the arm command and the armed state (a signal, an arming error
+        after the autopilot took the command): it may be armed or about to be, idling on
+        the ground with mavdq gone, so disarm it and say so either way."""
+        self.ui.status("stopped while arming: disarming")
+        try:
+            await self.backend.disarm()
+        except (UserError, TimeoutError) as exc:
+            self.failsafe(
+                f"stopped while arming, and disarming failed ({exc}): the autopilot's "
+                "auto-disarm is all that is left; disarm it yourself"
+            )
+        else:
+            self.ui.status("disarmed")
 
     async def _while_linked(self, work: Awaitable[_T], what: str) -> tuple[_T] | None:
         """``(result,)`` of ``work``, or None when the link is lost (or the autopilot

@@ -3,7 +3,9 @@
 Rows are kept as tuples in the tick (no formatting on the hot path) and a
 background task formats and writes them every ``flush_period_s``, a few rows
 between two looks at the socket; close() writes the rest, so an interrupted
-flight loses at most one flush period.
+flight loses at most one flush period. A write that fails in flight (a full disk, a
+pulled card) ends the log, not the flight: it is told once (``on_write_error``) and the
+flight goes on to its landing and its report.
 Columns: time, phase, state, reference, errors, u_N and u_R per channel,
 setpoint, and the tick's flags (DESIGN §5); where the truth is known (the built-in
 mock), the true position and yaw (:data:`~mavdq.service.truth.TRUTH_COLUMNS`); then the
@@ -15,6 +17,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -22,6 +25,7 @@ import aiofiles
 
 from mavdq.control.base import ERROR_STATE_SIZES, Controller
 from mavdq.control.types import RateSetpoint, VehicleState
+from mavdq.errors import UserError
 from mavdq.model.channel_model import CHANNELS
 from mavdq.service.loop import TickRecord
 from mavdq.service.truth import TRUTH_COLUMNS, TrueState
@@ -67,6 +71,10 @@ class FlightRecorder:
         self.controller = controller
         self.flush_period_s = flush_period_s
         self.rows_written = 0
+        self.write_error: str | None = None
+        """why flight.csv stopped being written in flight (None: it did not)"""
+        self.on_write_error: Callable[[str], None] | None = None
+        self._keeping = path is not None
         self._rows: list[Row] = []
         self._file: AsyncTextIOWrapper | None = None
         self._task: asyncio.Task[None] | None = None
@@ -80,9 +88,12 @@ class FlightRecorder:
     async def start(self) -> FlightRecorder:
         if self.path is None:
             return self
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = await aiofiles.open(self.path, "w", encoding="utf-8")
-        await self._file.write(",".join(self.columns) + "\n")
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._file = await aiofiles.open(self.path, "w", encoding="utf-8")
+            await self._file.write(",".join(self.columns) + "\n")
+        except OSError as exc:  # before anything flies: refuse to fly without a log
+            raise UserError(f"cannot write the flight log {self.path}: {exc.strerror}") from None
         self._task = asyncio.create_task(self._flush_loop(), name="flight log")
         return self
 
@@ -94,7 +105,7 @@ class FlightRecorder:
         self._true = (*true.position_ned, true.yaw) if true is not None else _NAN4
 
     def __call__(self, tick: TickRecord) -> None:
-        if self.path is None:
+        if not self._keeping:
             return
         state = self._state
         s = (
@@ -166,9 +177,23 @@ class FlightRecorder:
 
     async def _write(self, text: str, count: int) -> None:
         assert self._file is not None
-        await self._file.write(text)
-        await self._file.flush()
+        try:
+            await self._file.write(text)
+            await self._file.flush()
+        except OSError as exc:
+            self._failed(exc)
+            return
         self.rows_written += count
+
+    def _failed(self, exc: OSError) -> None:
+        """A write failed: the log ends here (rows stop being kept), once, told."""
+        if self.write_error is not None:
+            return
+        self.write_error = f"{self.path}: {exc.strerror or exc}"
+        self._keeping = False
+        self._rows.clear()
+        if self.on_write_error is not None:
+            self.on_write_error(self.write_error)
 
     async def _flush_loop(self) -> None:
         while True:
@@ -186,7 +211,10 @@ class FlightRecorder:
             self._pending_write = None
         await self.flush(yielding=False)
         if self._file is not None:
-            await self._file.close()
+            try:
+                await self._file.close()  # flushes what the file object still buffers
+            except OSError as exc:
+                self._failed(exc)
             self._file = None
 
 

@@ -108,11 +108,19 @@ def _interrupted_is_keyboard(run: Callable[[], FlightOutcome]) -> FlightOutcome:
 
 
 async def _run(flight: Flight) -> FlightOutcome:
-    """The flight, with Ctrl-C / SIGTERM handled: once armed, hold then land (a signal
-    during the landing changes nothing, and the report is written); before that, stop
-    right away."""
+    """The flight, with Ctrl-C / SIGTERM / SIGHUP handled: once armed, hold then land (a
+    signal during the landing changes nothing, and the report is written); before that,
+    stop right away (disarming if the arm command went out)."""
     with _signals(flight):
         return await flight.run()
+
+
+FLIGHT_SIGNALS: tuple[signal.Signals, ...] = (
+    signal.SIGINT,
+    signal.SIGTERM,
+    *((signal.SIGHUP,) if hasattr(signal, "SIGHUP") else ()),
+)
+"""what stops a flight the controlled way (:func:`_signals`)"""
 
 
 @contextlib.contextmanager
@@ -121,24 +129,25 @@ def _signals(flight: Flight) -> Iterator[None]:
     task = asyncio.current_task()
 
     def on_signal(signum: int, _frame: object) -> None:
-        if flight.flown:
-            loop.call_soon_threadsafe(flight.abort, signal.Signals(signum).name)
-        elif task is not None:
+        # The abort stands even where an await swallowed the cancellation (Python 3.11's
+        # wait_for does when its inner future finishes at the same moment): the flight
+        # checks it before each stage that commands the vehicle.
+        loop.call_soon_threadsafe(flight.abort, signal.Signals(signum).name)
+        if not flight.flown and task is not None:
             loop.call_soon_threadsafe(task.cancel)
 
     # signal.signal, not loop.add_signal_handler: the lockstep loop never waits on the
     # self-pipe that add_signal_handler relies on; call_soon_threadsafe works on both.
-    for sig in (signal.SIGINT, signal.SIGTERM):
+    # SIGHUP: the terminal or the SSH session went away, which must not cut a flight.
+    previous: dict[signal.Signals, Any] = {}
+    for sig in FLIGHT_SIGNALS:
         with contextlib.suppress(ValueError):  # not the main thread (tests)
-            signal.signal(sig, on_signal)
+            previous[sig] = signal.signal(sig, on_signal)
     try:
         yield
     finally:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            with contextlib.suppress(ValueError):
-                signal.signal(
-                    sig, signal.SIG_DFL if sig == signal.SIGTERM else signal.default_int_handler
-                )
+        for sig, handler in previous.items():
+            signal.signal(sig, signal.SIG_DFL if handler is None else handler)
 
 
 # --- mavdq's own link -------------------------------------------------------------------
@@ -163,7 +172,10 @@ async def _fly_mavlink(
                 torque_sink=torque_sink,
             )
             try:
-                return await _run(Flight(plan, backend, ui))
+                flight = Flight(plan, backend, ui)
+                if tlog is not None:
+                    tlog.on_write_error = flight.log_write_failed
+                return await _run(flight)
             except LinkError as exc:
                 hint = endpoint.signing_hint()
                 if hint and hint not in str(exc):

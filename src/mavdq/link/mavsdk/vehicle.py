@@ -270,6 +270,11 @@ class MavsdkVehicle:
         if result != ActionResult.SUCCESS:
             raise LinkError(f"mavsdk: arming failed: {result.name}")
 
+    async def disarm(self) -> None:
+        result = await self._result(self.action.disarm_async)
+        if result != ActionResult.SUCCESS:
+            raise LinkError(f"mavsdk: disarming failed: {result.name}")
+
     async def land(self) -> None:
         """MAV_CMD_NAV_LAND: PX4 switches to AUTO.LAND."""
         result = await self._result(self.action.land_async)

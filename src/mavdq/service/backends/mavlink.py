@@ -219,6 +219,9 @@ class MavlinkBackend:
     async def arm(self) -> None:
         await self.profile.arm(self.endpoint)
 
+    async def disarm(self) -> None:
+        await self.profile.disarm(self.endpoint)
+
     def watch_link(self, watching: bool) -> None:
         """The link watch and the stream-rate watch, from arming to the end."""
         for watch in (self._watch, self._rates):

@@ -233,6 +233,10 @@ class MavsdkBackend:
         await self.vehicle.arm()
         await self._expect(self.vehicle.armed, bool, "armed")
 
+    async def disarm(self) -> None:
+        await self.vehicle.disarm()
+        await self._expect(self.vehicle.armed, lambda armed: not armed, "disarmed")
+
     def watch_link(self, watching: bool) -> None:
         """MAVSDK watches its link itself (REFUSED_OPTIONS)."""
 
