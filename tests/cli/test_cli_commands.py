@@ -5,6 +5,8 @@ the code behind it uses."""
 from __future__ import annotations
 
 import argparse
+import errno
+import io
 import subprocess
 import sys
 from importlib.metadata import version
@@ -14,7 +16,7 @@ import pytest
 
 from mavdq import cli
 from mavdq.cli import COMMANDS, build_parser, main
-from mavdq.cli.common import AUTOPILOTS, run_handler
+from mavdq.cli.common import AUTOPILOTS, ConsoleUi, run_handler
 from mavdq.errors import UserError
 
 HEAVY = ("numpy", "scipy", "pydantic", "pymavlink", "mavsdk", "rich", "yaml", "asyncio")
@@ -126,3 +128,34 @@ def test_a_bug_keeps_its_traceback() -> None:
 
     with pytest.raises(ZeroDivisionError):
         run_handler(broken, argparse.Namespace())
+
+
+class _GoneStream(io.StringIO):
+    """A stderr whose reader is gone: every write fails as ``error`` says."""
+
+    def __init__(self, error: OSError) -> None:
+        super().__init__()
+        self.error = error
+        self.tried = 0
+
+    def write(self, text: str) -> int:
+        self.tried += 1
+        raise self.error
+
+
+@pytest.mark.parametrize(
+    "error",
+    [BrokenPipeError(errno.EPIPE, "Broken pipe"), OSError(errno.EIO, "Input/output error")],
+    ids=["pipe", "terminal"],
+)
+def test_the_flights_status_lines_go_quiet_on_a_dead_stderr(error: OSError) -> None:
+    """A flight prints from its failsafes and its landing: a broken pipe (rich's own
+    handling exits) or a closed terminal (EIO) must end the printing, not the flight."""
+    ui = ConsoleUi(quiet=False)
+    gone = _GoneStream(error)
+    ui.console.file = gone
+    ui.status("SIGINT: holding, then landing")
+    ui.status("landing")
+    ui.progress(1.0, 25.0, "hover", (0.0, 0.0, 0.0, 0.0))
+    ui.end_progress()
+    assert gone.tried >= 1  # it did try, and nothing raised

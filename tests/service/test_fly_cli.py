@@ -117,3 +117,21 @@ def test_bad_mission_exits_2_with_one_line(tmp_path: Path) -> None:
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "missing required key" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_a_dead_stderr_does_not_stop_the_flight_or_its_report(tmp_path: Path) -> None:
+    """``mavdq fly ... 2>&1 | tee log`` where Ctrl-C killed tee too: the status lines then
+    meet a broken pipe, which must not end the flight unlanded and unreported."""
+    proc = subprocess.Popen(
+        [_mavdq(), "fly", "missions/hover.yaml", "--log-dir", str(tmp_path)],
+        cwd=REPO,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
+    assert proc.stderr is not None
+    proc.stderr.close()  # nobody reads it: the first status line is EPIPE
+    assert proc.wait(timeout=180) == 0
+    (folder,) = [d for d in tmp_path.iterdir() if d.is_dir()]
+    report = json.loads((folder / "report.json").read_text())
+    assert report["passed"] is True
+    assert (folder / "flight.csv").stat().st_size > 0

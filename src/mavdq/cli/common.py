@@ -7,12 +7,16 @@ rich, asyncio and the link layer are imported by the functions that use them.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import functools
+import io
+import os
 import sys
 import time
 from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import IO, TYPE_CHECKING, Any
 
 from mavdq.errors import UserError
 
@@ -157,7 +161,6 @@ def stop_on_signals() -> asyncio.Event:
     """An event that SIGINT and SIGTERM set, so a server (``sim``, ``relay``) stops
     cleanly, exit 0, either way. Call it on the running event loop."""
     import asyncio
-    import contextlib
     import signal
 
     stop = asyncio.Event()
@@ -171,6 +174,36 @@ def stop_on_signals() -> asyncio.Event:
 # --- the console ---------------------------------------------------------------------------
 
 
+def lasting_console(**options: Any) -> Console:
+    """A rich console that goes quiet when its pipe or terminal goes away (``tee`` killed by
+    the same Ctrl-C, an SSH session dropped), where rich's own exits with SystemExit: a
+    flight must not stop half-way, unlanded and unreported, for want of a place to print."""
+    return _lasting_console_class()(**options)
+
+
+@functools.cache
+def _lasting_console_class() -> type[Console]:
+    from rich.console import Console
+
+    class LastingConsole(Console):
+        def on_broken_pipe(self) -> None:
+            self.quiet = True
+            silence(self.file)
+
+    return LastingConsole
+
+
+def silence(stream: IO[str]) -> None:
+    """Point a dead stream's descriptor at /dev/null, so that whatever else writes to it
+    (a log handler, the last error line) writes nowhere instead of failing."""
+    with contextlib.suppress(OSError, ValueError, io.UnsupportedOperation):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(devnull, stream.fileno())
+        finally:
+            os.close(devnull)
+
+
 def table_console() -> Console:
     """stdout, at least 140 columns wide: the go / no-go and analysis tables stay readable
     when piped."""
@@ -182,12 +215,13 @@ def table_console() -> Console:
 
 class ConsoleUi:
     """Status lines on stderr (a line equal to the one before is not repeated), a live
-    progress line on a terminal, and nothing more. ``quiet``: no status, no progress."""
+    progress line on a terminal, and nothing more. ``quiet``: no status, no progress.
+
+    It never raises: a flight calls it from its failsafes and its landing, so a dead
+    stderr (a closed terminal is EIO, not the broken pipe rich handles) makes it quiet."""
 
     def __init__(self, quiet: bool) -> None:
-        from rich.console import Console
-
-        self.console = Console(stderr=True)
+        self.console = lasting_console(stderr=True)
         self.quiet = quiet
         self._last_status = ""
         self._last_draw = 0.0
@@ -197,7 +231,14 @@ class ConsoleUi:
         if self.quiet or text == self._last_status:
             return
         self._last_status = text
-        self.console.print(f"[dim]{datetime.now():%H:%M:%S}[/dim] {text}", highlight=False)
+        try:
+            self.console.print(f"[dim]{datetime.now():%H:%M:%S}[/dim] {text}", highlight=False)
+        except OSError:
+            self._gone()
+
+    def _gone(self) -> None:
+        self.quiet, self._live = True, False
+        silence(self.console.file)
 
     def progress(
         self,
@@ -217,9 +258,15 @@ class ConsoleUi:
             f"  {phase:<14} {mission_t:6.1f}/{duration:.0f} s   "
             f"e_x {ex:+.3f} m  e_y {ey:+.3f} m  e_z {ez:+.3f} m  e_ψ {eyaw:+.2f}°"
         )
-        self.console.file.write("\r" + line[: self.console.width - 1])
-        self.console.file.flush()
+        try:
+            self.console.file.write("\r" + line[: self.console.width - 1])
+            self.console.file.flush()
+        except OSError:
+            self._gone()
 
     def end_progress(self) -> None:
         if self._live:
-            self.console.file.write("\n")
+            try:
+                self.console.file.write("\n")
+            except OSError:
+                self._gone()

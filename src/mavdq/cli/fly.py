@@ -22,6 +22,7 @@ from mavdq.cli.common import (
     add_mock_options,
     check_seed,
     check_sysid,
+    lasting_console,
     link_choice,
     new_flight_folder,
 )
@@ -111,11 +112,10 @@ def register(subparsers: Subparsers) -> None:
 
 
 def _summary(outcome: FlightOutcome, criteria: Criteria) -> None:
-    from rich.console import Console
     from rich.table import Table
 
     report = outcome.report
-    console = Console()
+    console = lasting_console()  # a dead stdout must not replace the flight's exit code
     verdict = "[green]PASSED[/green]" if report["passed"] else "[red]FAILED[/red]"
     table = Table(
         title=f"{report['mission']} on {report['autopilot']} ({report['config']}): {verdict}"
