@@ -138,7 +138,13 @@ def _check_vertical(
     ceiling: float,
 ) -> None:
     """At most gain·(climb limit − climb), at least gain·(−descent limit − climb), unless the
-    thrust range [floor, ceiling] itself forbids it; so beyond a limit it pulls back."""
+    thrust range [floor, ceiling] itself forbids it; so beyond a limit it pulls back.
+
+    The acceleration meant is the one the vehicle gets: ``accel`` less what the height
+    compensator adds to cancel the disturbance (``b_z`` times the controller's
+    ``height_limit_shift``), so that a heavy vehicle is held to a light one's speeds."""
+    cancelled = controller.models["z"].b[0] * controller.height_limit_shift
+    accel, floor, ceiling = accel - cancelled, floor - cancelled, ceiling - cancelled
     limits = controller.config.limits
     climb = -state.velocity_ned[2]
     gain = limits.vertical_speed_gain
@@ -254,33 +260,46 @@ def test_a_non_finite_input_is_refused_and_changes_nothing(
 
 
 @pytest.mark.parametrize(
-    ("config_name", "seconds"),
-    [("x650.yaml", 8.0), ("paper-table1-kz-redesigned.yaml", 8.0)],
+    ("config_name", "seconds", "learn_s"),
+    [("x650.yaml", 8.0, 4.0), ("paper-table1-kz-redesigned.yaml", 8.0, 30.0)],
 )
 @pytest.mark.parametrize("direction", [1.0, -1.0])
+@pytest.mark.parametrize("heavier", [1.0, 1.2, 0.85], ids=["as-configured", "heavy", "light"])
 def test_a_far_height_step_climbs_and_descends_within_the_speed_limits(
-    config_name: str, seconds: float, direction: float
+    config_name: str, seconds: float, learn_s: float, direction: float, heavier: float
 ) -> None:
     """A raw 12 m height step would ask for far more than the limits: the vehicle's
     vertical speed settles at the limit instead, and never exceeds it by more than the
-    plant's own lag lets it."""
+    plant's own lag lets it. So on a vehicle 20 % heavier or 15 % lighter than its config,
+    once the height compensator has learnt its weight in a hover (paper-table1's slow
+    height loop takes longer), to within what it has still to learn: without the
+    compensator's share in the bounds the heavy one descended at 1.48-1.49 m/s for 1.0
+    and the light one climbed at 3.37 m/s for 3.0."""
     config = LOADED[config_name]
     limits = config.limits
     controller = DecoupledController(config)
-    hover = config.channels.z.model.hover_thrust if config.input == "rate" else 0.57
-    plant = PointQuad(hover_thrust=hover)
+    if config.input == "rate":
+        plant = PointQuad(hover_thrust=config.channels.z.model.hover_thrust * heavier)
+    else:
+        plant = PointQuad(mass=config.torque_output.mass_kg * heavier)  # type: ignore[union-attr]
     plant.position[:] = (0.0, 0.0, -20.0)
+    start = Reference(position=(0.0, 0.0, -20.0))
     reference = Reference(position=(0.0, 0.0, -20.0 - direction * 12.0))
-    controller.reset(plant.state(), reference)
-    climbs = []
-    for _ in range(round(seconds / controller.dt)):
-        setpoint = controller.update(plant.state(), reference)
+    controller.reset(plant.state(), start)
+
+    def tick(target: Reference) -> float:
+        setpoint = controller.update(plant.state(), target)
         for _ in range(2):
             plant.step(setpoint, controller.dt / 2)
-        climbs.append(-plant.velocity[2])
+        return float(-plant.velocity[2])
+
+    for _ in range(round(learn_s / controller.dt)):
+        tick(start)
+    climbs = [tick(reference) for _ in range(round(seconds / controller.dt))]
     limit = limits.climb_speed_max_m_s if direction > 0 else limits.descent_speed_max_m_s
     fastest = max(climbs) if direction > 0 else -min(climbs)
-    assert fastest <= limit * 1.02, (fastest, limit)
+    over = 1.02 if heavier == 1.0 else 1.05
+    assert fastest <= limit * over, (fastest, limit)
     assert fastest >= limit * 0.9, (fastest, limit)  # the limit, not a slower loop
 
 

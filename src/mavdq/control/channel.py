@@ -83,6 +83,12 @@ class ChannelController:
         self._last = (u, 0.0, 0.0, 0.0, False)
 
     @property
+    def unsaturated_robust(self) -> float | None:
+        """The last tick's ``u_R`` when all of its command was applied, else None."""
+        _, _, u_robust, _, saturated = self._last
+        return None if saturated else u_robust
+
+    @property
     def status(self) -> ChannelStatus:
         u, u_nominal, u_robust, u_ff, saturated = self._last
         return ChannelStatus(u, u_nominal, u_robust, u_ff, saturated, self._z)

@@ -81,12 +81,13 @@ class DecoupledController:
         self._errors: dict[ChannelName, tuple[float, ...]] = {ch: () for ch in CHANNELS}
         limits = config.limits
         self._cos_tilt_floor = cos(radians(limits.tilt_deg)) ** 2
-        # Vertical-speed limits as bounds on u_z (ξ_z'' = b_z u_z):
+        # Vertical-speed limits as bounds on u_z − u_R (ξ_z'' = b_z (u_z + Δ), u_R ≈ −Δ):
         # gain·(climb_max − climb)/b_z above, gain·(−descent_max − climb)/b_z below.
         b_z = self.models["z"].b[0]
         self._speed_gain_u = limits.vertical_speed_gain / b_z
         self._climb_bound = self._speed_gain_u * limits.climb_speed_max_m_s
         self._descent_bound = -self._speed_gain_u * limits.descent_speed_max_m_s
+        self._height_shift = 0.0
         if isinstance(config, RateControllerConfig):
             rate_limits = config.limits
             self._tilt = radians(rate_limits.tilt_deg)
@@ -242,13 +243,31 @@ class DecoupledController:
             return self._update_rate(errors, ff, roll, pitch, tilt, climb)
         return self._update_torque(errors, ff, state, tilt, climb)
 
+    @property
+    def height_limit_shift(self) -> float:
+        """What the vertical-speed bounds on ``u_z`` ride on (:meth:`_height_bounds`)."""
+        return self._height_shift
+
     def _height_bounds(self, climb: float, lower: float, upper: float) -> tuple[float, float]:
         """The height channel's input bounds: the thrust range ``[lower, upper]`` narrowed so
-        the commanded vertical acceleration is at most ``gain·(climb limit − climb)`` and at
-        least ``gain·(−descent limit − climb)``, as PX4's vertical velocity loop limits it.
-        Beyond a limit the bound pulls back toward it; the thrust range always wins."""
-        hi = self._climb_bound - self._speed_gain_u * climb
-        lo = self._descent_bound - self._speed_gain_u * climb
+        the vertical acceleration is at most ``gain·(climb limit − climb)`` and at least
+        ``gain·(−descent limit − climb)``, as PX4's vertical velocity loop limits it.
+        Beyond a limit the bound pulls back toward it; the thrust range always wins.
+
+        The acceleration is ``b_z (u_z + Δ)``, so the speed bounds ride on the height
+        compensator's estimate of ``−Δ``: its ``u_R`` at the last tick the channel was not
+        saturated. Bounds on ``u_z`` alone move the limits by ``b_z Δ / gain`` whenever the
+        hover thrust is not the config's (a 20 % heavy vehicle descended at 1.6 m/s for
+        1.0), where PX4's velocity loop carries its integrator outside them. A saturated
+        tick's ``u_R`` is not taken: it holds what the channel could not apply (a raw
+        step's transient, which an e_1-driven compensator reads as a disturbance) and would
+        carry the limits off with it; PX4's integrator likewise stops while saturated."""
+        robust = self.channels["z"].unsaturated_robust
+        if robust is not None:
+            self._height_shift = robust
+        shift = self._height_shift
+        hi = self._climb_bound - self._speed_gain_u * climb + shift
+        lo = self._descent_bound - self._speed_gain_u * climb + shift
         hi = upper if hi > upper else (lower if hi < lower else hi)
         lo = lower if lo < lower else (upper if lo > upper else lo)
         return lo, hi
