@@ -23,7 +23,7 @@ from mavdq.control.registry import make_controller
 from mavdq.control.types import Reference, Setpoint
 from mavdq.errors import UserError
 from mavdq.link.connection import ConnectionSpec
-from mavdq.link.errors import LinkError
+from mavdq.link.errors import CommandRejected, LinkError
 from mavdq.link.profiles.base import ParamProblem
 from mavdq.mission import CompiledMission, Mission, compile_mission
 from mavdq.service.backend import FlightBackend
@@ -184,7 +184,11 @@ class Flight:
             self._stop_if_interrupted()
             self.ui.status("arming")
             self._arm_sent = True
-            await backend.arm()
+            try:
+                await backend.arm()
+            except CommandRejected:
+                self._arm_sent = False  # refused outright: it did not arm
+                raise
             self.flown = True
             backend.watch_link(True)
             await self._fly_mission(loop, state)
