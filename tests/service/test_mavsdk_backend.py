@@ -12,7 +12,10 @@ import asyncio
 import dataclasses
 import json
 import math
+import signal
 import socket
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -68,6 +71,40 @@ def px4_sim(tmp_path: Path) -> Iterator[int]:
 
 
 # --- the flight ---------------------------------------------------------------------------
+
+
+@pytest.mark.realtime
+def test_ctrl_c_while_arming_through_mavsdk_disarms_before_it_stops(
+    px4_sim: int, tmp_path: Path
+) -> None:
+    """The flight sequence's stop between the arm command and the armed state, through
+    MAVSDK's Action.disarm: SIGINT the moment ``mavdq fly`` says "arming"."""
+    mission = write_short_hover(tmp_path)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mavdq", "fly", str(mission), "--backend", "mavsdk",
+         "--connect", f"udpin:127.0.0.1:{px4_sim}", "--arm", "--log-dir",
+         str(tmp_path / "flights")],
+        cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    assert proc.stderr is not None
+    lines: list[str] = []
+    try:
+        for line in proc.stderr:
+            lines.append(line.rstrip())
+            if line.rstrip().endswith(" arming"):
+                proc.send_signal(signal.SIGINT)
+                break
+        lines += proc.communicate(timeout=60)[1].splitlines()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, lines
+    text = "\n".join(lines)
+    assert "stopped while arming: disarming" in text and text.rstrip().endswith(
+        "mavdq: interrupted"
+    ), text
+    assert any(line.endswith(" disarmed") for line in lines), text
+    assert "landing" not in text
 
 
 @pytest.mark.realtime
