@@ -7,6 +7,7 @@ the pool and the cluster start processes, so those tests are ``realtime``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -82,6 +83,20 @@ def test_a_flight_row_is_what_fly_reports_and_repeats_bit_for_bit(
     )  # fmt: skip
     link = LinkChoice(url=None, mock_scenario=spec.scenario, mock_seed=spec.seed)
     assert _same([report_row(spec, fly(flight, link, SilentUi()).report)], [first])
+
+
+def test_a_campaign_flies_the_ardupilot_mock_setting_its_guided_parameters(
+    tmp_path: Path,
+) -> None:
+    """`compare --autopilot ardupilot`: the mock boots as ArduPilot does (GUID_OPTIONS 0),
+    so every flight failed on the parameter check before the campaign set them."""
+    plan = dataclasses.replace(
+        _plan(tmp_path, ("paper",), ("default",), (0,)), autopilot="ardupilot"
+    )
+    [spec] = plan.flights()
+    row = fly_one(plan, spec)
+    assert row["error"] == "" and row["ticks"] > 0, row["error"]
+    assert row["passed"] is True, row
 
 
 def test_the_files_give_back_the_rows_bit_for_bit(tmp_path: Path) -> None:

@@ -75,6 +75,9 @@ def fly_one(plan: CampaignPlan, spec: FlightSpec, log_root: str | None = None) -
         config_path=entry.config_path,
         log_dir=log_dir,
         arm_allowed=True,
+        # The mock's ArduPilot boots with GUID_OPTIONS 0 and GUID_TIMEOUT 3, as ArduPilot
+        # does: set them as `fly --set-params` would, or no ArduPilot flight could fly.
+        set_params=True,
         builtin_mock=True,
         controller=spec.controller,
         logs=log_root is not None,
