@@ -448,3 +448,23 @@ def test_a_bandwidth_the_user_asked_for_is_never_lowered(
     assert not (tmp_path / "o.yaml").exists()
     code, _ = _tune(str(slow), "--delay", "0.04", "--out", str(tmp_path / "o.yaml"))
     assert code == 0  # --delay wins over the identified one: 3 x 40 ms is met at 1.5 rad/s
+
+
+def test_y_keeps_its_own_delay_rule_when_only_its_delay_differs_from_x(tmp_path: Path) -> None:
+    """x and y alike but for model.delay_s: y is not handed x's f (whose margin would
+    fall short of y's longer rule while its header claimed it kept it)."""
+    data = yaml.safe_load(X650.read_text())
+    del data["extended"]  # its f_o rule would bind first (the horizontal loop has y's delay)
+    data["channels"]["x"]["model"]["delay_s"] = 0.02
+    data["channels"]["y"]["model"]["delay_s"] = 0.06
+    path = tmp_path / "late-y.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    code, stdout = _tune(str(path), "--out", str(tmp_path / "out.yaml"))
+    assert code == 0, stdout
+    config = load_controller_config(tmp_path / "out.yaml")
+    models = channel_models(config)
+    assert (config.channels.x.model.delay_s, config.channels.y.model.delay_s) == (0.02, 0.06)
+    for ch, delay in (("x", 0.02), ("y", 0.06)):
+        gains = getattr(config.channels, ch)
+        assert delay_margin(models[ch], np.asarray(gains.K), gains.f) >= 3 * delay, ch
+    assert config.channels.y.f < config.channels.x.f

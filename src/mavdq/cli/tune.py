@@ -351,6 +351,7 @@ def _design_channels(
                 and _same_model(previous.model, model)
                 and np.array_equal(previous.K, K)
                 and noise_max.get("y") == noise_max.get("x")
+                and previous.choice.required_margin_s == delay * multiple
             ):
                 choice = previous.choice
             else:
