@@ -113,6 +113,35 @@ MISSION_CASES: list[tuple[str, Callable[[Path], Path], tuple[str, ...]]] = [
         ("phases.1.shape: expected 'smooth' or 'raw', got 'jagged'",),
     ),
     (
+        "a hover shorter than its move",
+        lambda p: _mission(
+            p,
+            _phase(
+                at={"north": 1.0, "east": 0.0, "height": 1.0}, duration_s=1.5, name="over there"
+            ),
+        ),
+        (
+            "phase over there: duration_s 1.5 is shorter than its transition_s 3",
+            "make duration_s at least 3",
+        ),
+    ),
+    (
+        "a step shorter than its shaping",
+        lambda p: _mission(
+            p,
+            lambda d: d["phases"].append(
+                {
+                    "kind": "step",
+                    "to": {"north": 1, "east": 0, "height": 1},
+                    "shape_s": 2.0,
+                    "duration_s": 1.0,
+                    "settle_s": 0.5,
+                }
+            ),
+        ),
+        ("phase 2:step: duration_s 1 is shorter than its shape_s 2",),
+    ),
+    (
         "negative duration",
         lambda p: _mission(p, _phase(duration_s=-3.0)),
         ("phases.0.duration_s: expected a number > 0",),

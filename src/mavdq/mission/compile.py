@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from math import hypot, pi, radians
 
 from mavdq.control.types import Vec3
+from mavdq.errors import ConfigError
 from mavdq.mission.schema import (
     CirclePhase,
     HoverPhase,
@@ -44,6 +45,19 @@ def _ned(point: Point, origin: Vec3) -> Vec3:
     return (origin[0] + point.north, origin[1] + point.east, origin[2] - point.height)
 
 
+def _check_whole(phase: str, move: ShapedMove, key: str) -> None:
+    """A phase that ends before its shaped move does would hand the next phase the goal
+    while the reference is still on its way: a jump the mission never asked for."""
+    turn = (move.goal_yaw - move.start_yaw + pi) % (2 * pi) - pi
+    moves = move.start != move.goal or abs(turn) > 1e-12
+    if moves and move.shape_s > move.duration:
+        raise ConfigError(
+            f"phase {phase}: duration_s {move.duration:g} is shorter than its {key} "
+            f"{move.shape_s:g}, so its move would be cut off half-way and the reference "
+            f"would jump: make duration_s at least {move.shape_s:g}, or {key} shorter"
+        )
+
+
 def compile_mission(
     mission: Mission, origin: Vec3 = (0.0, 0.0, 0.0), yaw0: float = 0.0
 ) -> CompiledMission:
@@ -79,11 +93,13 @@ def compile_mission(
             move = ShapedMove(
                 position, goal, yaw, radians(phase.yaw_deg), phase.transition_s, phase.duration_s
             )
+            _check_whole(name, move, "transition_s")
             add(name, [move], phase.settle_s)
         elif isinstance(phase, StepPhase):
             goal = _ned(phase.to, origin)
             shape = 0.0 if phase.shape == "raw" else phase.shape_s
             move = ShapedMove(position, goal, yaw, radians(phase.yaw_deg), shape, phase.duration_s)
+            _check_whole(name, move, "shape_s")
             add(name, [move], phase.settle_s)
         elif isinstance(phase, CirclePhase):
             center = _ned(phase.center, origin)

@@ -8,15 +8,23 @@ from pydantic import ValidationError
 
 from mavdq.config.loader import format_validation_error, read_yaml_mapping, resolve_path
 from mavdq.errors import ConfigError
+from mavdq.mission.compile import compile_mission
 from mavdq.mission.schema import Mission
 
 
 def load_mission(path: str | Path) -> Mission:
+    """The mission in ``path``, refused (one line) where a field is wrong or its phases do
+    not fit together (compiled once here, so a flight never finds out after preflight)."""
     data = read_yaml_mapping(path)
     try:
-        return Mission.model_validate(data)
+        mission = Mission.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(path, exc, Mission)) from None
+    try:
+        compile_mission(mission)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+    return mission
 
 
 def mission_config_path(mission_path: str | Path, mission: Mission) -> Path:
