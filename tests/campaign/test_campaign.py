@@ -168,3 +168,24 @@ def test_the_local_pool_and_a_dask_cluster_give_the_same_rows(tmp_path: Path) ->
     ) as cluster:  # fmt: skip
         remote = run_cluster(plan, specs, address=cluster.scheduler_address)
     assert _same(local, remote)
+
+
+@pytest.mark.realtime  # a process pool
+def test_a_stopped_local_campaign_hands_on_every_flight_that_finished(tmp_path: Path) -> None:
+    """Ctrl-C (here: raised in the main process as the first row arrives): the flights
+    still in the workers fly to their end, and their rows reach ``on_row`` too, so the
+    partial campaign keeps them rather than flying them for nothing."""
+    plan = _plan(tmp_path, ("paper",), ("calm",), tuple(range(8)))
+    specs = plan.flights()
+    seen: list[int] = []
+
+    def on_row(index: int, row: Row) -> None:
+        assert row["error"] == "", row["error"]
+        seen.append(index)
+        if len(seen) == 1:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_local(plan, specs, workers=2, on_row=on_row)
+    # The other worker's flight at least, and the one queued behind each (call queue).
+    assert len(seen) >= 2 and len(set(seen)) == len(seen) < len(specs), seen

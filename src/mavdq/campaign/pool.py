@@ -18,7 +18,7 @@ is imported only here: ``pip install 'mavdq[cluster]'``.
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from typing import TYPE_CHECKING, Any
 
 from mavdq.campaign.plan import CampaignPlan, FlightSpec
@@ -76,7 +76,12 @@ def run_local(
             for future in as_completed(futures):
                 _arrived(rows, futures[future], future.result(), on_row)
         except BaseException:
+            # The flights in progress, and those already handed to a worker, still run to
+            # their end here: keep what they flew.
             pool.shutdown(wait=True, cancel_futures=True)
+            _late(
+                rows, futures.items(), on_row, lambda f: not f.cancelled() and f.exception() is None
+            )
             raise
     return _complete(rows)
 
@@ -116,6 +121,8 @@ def run_cluster(
                 _arrived(rows, index[future.key], future.result(), on_row)
         except BaseException:
             client.cancel(futures)
+            _late(rows, zip(futures, range(len(futures)), strict=True), on_row,
+                  lambda f: f.status == "finished")  # fmt: skip
             raise
     return _complete(rows)
 
@@ -124,6 +131,18 @@ def _arrived(rows: list[Row | None], index: int, row: Row, on_row: OnRow | None)
     rows[index] = row
     if on_row is not None:
         on_row(index, row)
+
+
+def _late(
+    rows: list[Row | None],
+    futures: Iterable[tuple[Any, int]],
+    on_row: OnRow | None,
+    finished: Callable[[Any], bool],
+) -> None:
+    """After a stop: every flight that finished but was not handed on yet, handed on."""
+    for future, index in futures:
+        if rows[index] is None and future.done() and finished(future):
+            _arrived(rows, index, future.result(), on_row)
 
 
 def _complete(rows: list[Row | None]) -> list[Row]:
