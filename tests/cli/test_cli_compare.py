@@ -73,6 +73,9 @@ def test_compare_names_every_registered_controller_and_from_refuses_flying_optio
 ) -> None:
     assert main(["compare", "hover", "--from", str(tmp_path)]) == 2
     assert "--from prints a campaign already flown: drop MISSION" in capsys.readouterr().err
+    # options that chose the flights would be silently ignored: refused as well
+    assert main(["compare", "--from", str(tmp_path), "--controllers", "paper", "--seeds", "3"]) == 2
+    assert "already flown: drop --controllers, --seeds" in capsys.readouterr().err
     assert main(["compare", "--from", str(tmp_path)]) == 2
     assert "no campaign.json or campaign.csv" in capsys.readouterr().err
     assert main(["compare", "hover", "--controllers", "x", "--out", str(tmp_path)]) == 2

@@ -176,6 +176,12 @@ def _check_options(args: argparse.Namespace) -> None:
             flag
             for flag, given in (
                 ("MISSION", bool(args.missions)),
+                # what chose the flights: the campaign in DIR was flown with its own
+                ("--controllers", args.controllers is not None),
+                ("--scenarios", args.scenarios != DEFAULT_SCENARIOS),
+                ("--seeds", args.seeds != DEFAULT_SEEDS),
+                ("--config", args.config is not None),
+                ("--autopilot", args.autopilot != "px4"),
                 ("--out", args.out is not None),
                 ("--workers", args.workers is not None),
                 ("--cluster", args.cluster is not None),
