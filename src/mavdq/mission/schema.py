@@ -112,7 +112,6 @@ class Mission(StrictModel):
     config: str = Field(description="controller config, relative to the mission file")
     takeoff: Takeoff
     phases: list[Phase] = Field(min_length=1)
-    land: bool = True
     criteria: Criteria
     geofence: Geofence | None = Field(
         default=None, description="replaces the config's geofence for this mission"
