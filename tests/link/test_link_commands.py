@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import asyncio
+from typing import Any
+
 import pytest
 from link_peer import ACCEPTED, Linked, Peer
 from pymavlink.dialects.v20 import all as mavlink
@@ -126,3 +129,35 @@ async def test_commands_go_to_the_selected_target(settings: LinkSettings) -> Non
 async def test_too_many_params_is_a_caller_error(px4: Linked, settings: LinkSettings) -> None:
     with pytest.raises(ValueError, match="at most 7"):
         await sender(px4, settings).long(ARM, (1,) * 8)
+
+
+async def test_a_late_ack_to_a_resend_does_not_answer_the_next_request_of_its_command(
+    px4: Linked, settings: LinkSettings
+) -> None:
+    """A slow radio: the first SET_MESSAGE_INTERVAL's ACK comes after its resend, and the
+    resend's ACK arrives while the next request of the same command (whose own first
+    send was lost) waits; taken for its answer, that stream would never be asked again."""
+    interval = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
+    attitude, position = 30, 32  # message ids
+    loop = asyncio.get_running_loop()
+    asked: list[tuple[int, int]] = []
+
+    def ack_later(msg: Any, delay: float) -> None:
+        ack = mavlink.MAVLink_command_ack_message(
+            interval, ACCEPTED, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
+        )
+        loop.call_later(delay, px4.peer.write, px4.peer.pack(ack))
+
+    def slow_link(msg: Any) -> list[int]:
+        asked.append((int(msg.param1), msg.confirmation))
+        if msg.param1 == attitude:  # sent at 0 and 0.4 s; answered at 0.6 and 0.7 s
+            ack_later(msg, 0.6 if msg.confirmation == 0 else 0.3)
+            return []
+        return [] if msg.confirmation == 0 else [ACCEPTED]  # its first send lost
+
+    px4.peer.commands[interval] = slow_link
+    commands = CommandSender(px4.endpoint, settings.command.model_copy(update={"timeout_s": 0.4}))
+    assert (await commands.long(interval, (attitude, 10_000))).attempts == 2
+    second = await commands.long(interval, (position, 10_000))
+    assert second.attempts >= 2, asked  # asked again, not answered by the late ACK
+    assert [a for a in asked if a[0] == position][:2] == [(position, 0), (position, 1)], asked

@@ -6,10 +6,20 @@ system; an ACK addressed to another GCS is ignored. ``MAV_RESULT_IN_PROGRESS``
 is not final: the wait goes on for the final result, without resending. A resend
 increments ``confirmation``. PX4 may acknowledge ``DO_SET_MODE`` twice; the first
 final ACK ends the exchange and the extra one finds no waiter.
+
+An ACK does not say which send it answers. When an exchange needed resends, the ACKs of
+the other sends may still be on their way (a slow radio: the first ACK came after the
+resend) and would answer the next request of the same command, whose own request may
+have been lost (the second of two SET_MESSAGE_INTERVAL, never asked again). So an
+exchange that sent N times leaves N - 1 late ACKs to be expected, for as long again as
+its answer took, and the next exchange of that command passes over that many: at worst,
+when they never come, it waits one resend for its answer.
 """
 
 from __future__ import annotations
 
+import asyncio
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -26,6 +36,11 @@ from mavdq.link.requests import (
 from mavdq.link.settings import CommandSettings
 
 __all__ = ["CommandAck", "CommandSender", "command_name", "result_name"]
+
+_LATE_ACKS: weakref.WeakKeyDictionary[MavlinkEndpoint, dict[int, tuple[int, float]]] = (
+    weakref.WeakKeyDictionary()
+)
+"""per link, per command: late ACKs still expected (count) and until when (loop time)"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,7 +80,21 @@ class CommandSender:
         def send(attempt: int) -> None:
             self.endpoint.send(command_long(self.endpoint, command, params, attempt))
 
-        ours = ack_for_us(self.endpoint, command)
+        loop = asyncio.get_running_loop()
+        late = _LATE_ACKS.setdefault(self.endpoint, {})
+        expected, until = late.pop(command, (0, 0.0))
+        addressed = ack_for_us(self.endpoint, command)
+
+        def ours(ack: Message) -> bool:
+            nonlocal expected
+            if not addressed(ack):
+                return False
+            if expected > 0 and loop.time() < until:
+                expected -= 1  # an answer to a resend of the exchange before
+                return False
+            return True
+
+        started = loop.time()
         with self.endpoint.queue("COMMAND_ACK", predicate=ours) as acks:
             asked = await ask_until_answered(
                 send,
@@ -83,6 +112,9 @@ class CommandSender:
                     command,
                     None,
                 )
+            if asked.attempts > 1:
+                answered = loop.time()
+                late[command] = (asked.attempts - 1, answered + (answered - started))
             ack = await self._final(acks, asked.answer, command, target.system)
         if ack.result != mavlink.MAV_RESULT_ACCEPTED:
             raise CommandRejected(
