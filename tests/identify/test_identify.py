@@ -238,6 +238,44 @@ def test_a_tlog_alone_gives_the_same_models(flown: Path, identified: Path, tmp_p
     assert from_tlog["z"]["hover_thrust"] == pytest.approx(from_csv["z"]["hover_thrust"], rel=0.01)
 
 
+def _coarse_clock_copy(flown: Path, folder: Path, *, tlog: bool) -> Path:
+    """``flown`` as mavdq wrote flight.csv before: t to 6 significant digits, on a machine
+    up 4.8 h (over a real link t is the event loop's clock, seconds since boot)."""
+    folder.mkdir()
+    lines = (flown / "flight.csv").read_text().splitlines()
+    rows = [lines[0]]
+    for line in lines[1:]:
+        t, rest = line.split(",", 1)
+        rows.append(f"{float(t) + 17340.0:.6g},{rest}")
+    (folder / "flight.csv").write_text("\n".join(rows) + "\n")
+    if tlog:
+        shutil.copy(flown / "flight.tlog", folder / "flight.tlog")
+    return folder
+
+
+def test_a_csv_whose_clock_cannot_tell_the_ticks_apart_is_not_fitted(
+    flown: Path,
+    identified: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    """Fitted as it stood, such a log gave tau 0.51 s and a 400 ms delay for 0.037 s and
+    49 ms, and passed the VAF check. With the flight's tlog beside it, the tlog is fitted
+    instead (and said so); without, it is one line."""
+    both = _coarse_clock_copy(flown, tmp_path / "both", tlog=True)
+    out = tmp_path / "from-both.yaml"
+    assert main(["identify", "--log", str(both), "--out", str(out)]) == 0
+    assert "its time stamps repeat" in caplog.text and "fitting flight.tlog instead" in caplog.text
+    from_csv, fitted = _model(identified), _model(out)
+    for ch in ("x", "y", "yaw"):
+        assert fitted[ch]["tau"] == pytest.approx(from_csv[ch]["tau"], rel=0.02)
+    alone = _coarse_clock_copy(flown, tmp_path / "alone", tlog=False)
+    assert main(["identify", "--log", str(alone), "--out", str(tmp_path / "no.yaml")]) == 2
+    _one_line_error(capsys, "flight.csv: its time stamps repeat")
+    assert not (tmp_path / "no.yaml").exists()
+
+
 # --- bad input ------------------------------------------------------------------------------
 
 

@@ -98,3 +98,24 @@ def test_a_log_that_cannot_be_written_in_flight_ends_the_log_not_the_flight(
     report = tmp_path / "elsewhere" / "report.json"
     write_report(outcome, report)
     assert report.stat().st_size > 0
+
+
+async def test_the_time_columns_keep_the_microsecond_far_from_boot(
+    x650: ControllerConfig, tmp_path: Path
+) -> None:
+    """Over a real link ``t`` is the event loop's clock, seconds since boot: written to 6
+    significant digits it had 0.1 s steps after 3 h up, and identification read a 10 ms
+    loop as a 100 ms one."""
+    controller = make_controller("paper", x650)
+    controller.reset(STATE, HERE)
+    setpoint = controller.update(STATE, HERE)
+    recorder = await FlightRecorder(tmp_path / "flight.csv", controller, 60.0).start()
+    recorder.observe_state(STATE)
+    for k in range(3):
+        recorder(TickRecord(17342.53 + 0.01 * k, 1234.56 + 0.01 * k, "hold", False, False,
+                            HERE, setpoint))  # fmt: skip
+    await recorder.close()
+    rows = (tmp_path / "flight.csv").read_text().splitlines()[1:]
+    stamps = [tuple(float(v) for v in row.split(",")[:2]) for row in rows]
+    assert stamps == [pytest.approx((17342.53 + 0.01 * k, 1234.56 + 0.01 * k), abs=1e-6)
+                      for k in range(3)]  # fmt: skip

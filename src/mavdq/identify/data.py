@@ -13,6 +13,7 @@ y, ``r`` with ``sp_r`` for yaw): near hover these are the Euler rates of the mod
 from __future__ import annotations
 
 import csv
+import logging
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -29,6 +30,8 @@ from mavdq.identify.fit import (
     fit_translation,
 )
 from mavdq.link.codec import mavlink
+
+log = logging.getLogger(__name__)
 
 Array = NDArray[np.float64]
 SIGNALS = (
@@ -102,6 +105,10 @@ class FlightSeries:
         )
 
 
+class CoarseClock(UserError):
+    """A flight log whose time column cannot tell its ticks apart."""
+
+
 def load_flight(folder: Path) -> FlightSeries:
     """``folder``'s flight.csv, else its flight.tlog; UserError naming what is wrong."""
     if not folder.is_dir():
@@ -109,7 +116,13 @@ def load_flight(folder: Path) -> FlightSeries:
     csv_path = folder / "flight.csv"
     tlog_path = folder / "flight.tlog"
     if csv_path.is_file():
-        series = _from_csv(csv_path)
+        try:
+            series = _from_csv(csv_path)
+        except CoarseClock as exc:
+            if not tlog_path.is_file():
+                raise
+            log.warning("%s; fitting %s instead", exc, tlog_path.name)
+            return _from_tlog(tlog_path)
         boosted = _ardupilot_by_report(folder / "report.json")
         if boosted is None and tlog_path.is_file():
             boosted = _ardupilot_by_tlog(tlog_path)
@@ -261,7 +274,15 @@ def _airborne(
         valid &= np.isfinite(v)
     t = span["t"]
     steps = np.diff(t)
-    steps = steps[np.isfinite(steps) & (steps > 0)]
+    steps = steps[np.isfinite(steps)]
+    if np.count_nonzero(steps == 0.0) > steps.size // 10:
+        # Ticks are never simultaneous: a clock written with too few digits (mavdq wrote
+        # t to 6 significant digits, 0.1 s steps on a machine up for hours).
+        raise CoarseClock(
+            f"{source}: its time stamps repeat (written with too few digits to tell the "
+            "ticks apart), so no rate model can be fitted from it"
+        )
+    steps = steps[steps > 0]
     if steps.size == 0:
         raise UserError(f"{source}: no usable time stamps")
     dt = float(np.median(steps))

@@ -219,7 +219,11 @@ class FlightRecorder:
 
 
 def _lines(rows: list[Row]) -> str:
-    return "".join(",".join(map(_cell, row)) + "\n" for row in rows)
+    # t and mission_t to the microsecond: over a real link t is the event loop's clock,
+    # seconds since boot, and 6 significant digits of 17342.53 are 0.1 s steps.
+    return "".join(
+        f"{row[0]:.6f},{row[1]:.6f}," + ",".join(map(_cell, row[2:])) + "\n" for row in rows
+    )
 
 
 def _cell(value: object) -> str:
