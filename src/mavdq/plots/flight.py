@@ -353,9 +353,12 @@ def _attitude(plt: Any, log: FlightLog) -> Figure:
 
 def _input_units(log: FlightLog) -> dict[str, str]:
     """The channel inputs' units: body-rate level over MAVLink, torque level (the paper's
-    own interface) when the setpoints were torques."""
+    own interface) when the setpoints were torques. There the logged u is the paper's
+    input of Eqs. 1-2, whose torque is I·b₂·u and lift m(g + b_z u_z)/tilt: the figure
+    says which equation it drives, not N·m."""
     if log.has("sp_tx") and not log.has("sp_thrust"):
-        return {"x": "N·m", "y": "N·m", "yaw": "N·m", "z": "N"}
+        return {"x": "θ_ch'' = b₂ u", "y": "φ'' = b₂ u", "yaw": "ψ'' = b_ψ u",
+                "z": "ξ_z'' = b_z u"}  # fmt: skip
     return {"x": "rad/s", "y": "rad/s", "yaw": "rad/s", "z": "thrust − hover, 0..1"}
 
 
