@@ -180,7 +180,7 @@ async def test_px4_offboard_waits_for_the_setpoint_stream(
 
 
 async def test_px4_offboard_without_stream_is_refused(px4: Linked, settings: LinkSettings) -> None:
-    with pytest.raises(LinkError, match="PX4 refuses OFFBOARD without them"):
+    with pytest.raises(LinkError, match="PX4 arms in OFFBOARD only with them"):
         await Px4Profile(settings).enter_offboard(px4.endpoint, asyncio.Event())
     assert px4.peer.of_type("COMMAND_LONG") == []
 

@@ -139,12 +139,20 @@ def test_local_position_streams_from_boot_but_is_valid_only_when_ready() -> None
     assert of_type(late, "GLOBAL_POSITION_INT")
 
 
-def test_offboard_is_refused_without_setpoints_and_accepted_with_them() -> None:
+def test_offboard_without_setpoints_is_taken_disarmed_and_refused_at_arming() -> None:
+    """PX4 allows every mode change while disarmed (UserModeIntention::change); what the
+    missing setpoint stream stops is the arming, and, armed, the switch itself."""
     client, autopilot = make_px4(estimator_ready_s=0.5)
     client.run(0.6)
     client.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, OFFBOARD_MAIN)
-    # PX4 answers DO_SET_MODE twice; both refuse without a setpoint stream
-    assert client.ack(R.MAV_CMD_DO_SET_MODE) == [R.MAV_RESULT_TEMPORARILY_REJECTED] * 2
+    # PX4 answers DO_SET_MODE twice
+    assert client.ack(R.MAV_CMD_DO_SET_MODE) == [R.MAV_RESULT_ACCEPTED] * 2
+    assert autopilot.mode_name() == "OFFBOARD"
+    client.command(R.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    msgs = client.run(0.2)
+    refusals = [m.result for m in of_type(msgs, "COMMAND_ACK")]
+    assert refusals == [R.MAV_RESULT_TEMPORARILY_REJECTED] and not autopilot.armed
+    assert any("no offboard signal" in m.text for m in of_type(msgs, "STATUSTEXT"))
     client.stream_setpoints(0.3, (0.0, 0.0, 0.0), 0.0)
     client.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, OFFBOARD_MAIN)
     client.rate_setpoint((0.0, 0.0, 0.0), 0.0)

@@ -140,13 +140,16 @@ def test_px4_over_udp_wait_heartbeat_offboard_and_arm() -> None:
             assert hb is not None and hb.autopilot == R.MAV_AUTOPILOT_PX4
             assert conn.target_system == 1
 
-            def setpoint() -> None:  # PX4 needs a setpoint stream before OFFBOARD
+            def setpoint() -> None:  # PX4 arms in OFFBOARD only with a setpoint stream
                 conn.mav.set_attitude_target_send(
                     0, 1, 1, 128, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0.0
                 )
 
-            conn.set_mode("OFFBOARD")
-            assert wait_ack(conn, R.MAV_CMD_DO_SET_MODE).result == R.MAV_RESULT_TEMPORARILY_REJECTED
+            conn.set_mode("OFFBOARD")  # disarmed, PX4 takes the mode without one...
+            assert wait_ack(conn, R.MAV_CMD_DO_SET_MODE).result == R.MAV_RESULT_ACCEPTED
+            conn.arducopter_arm()  # ...and refuses the arming
+            refused = wait_ack(conn, R.MAV_CMD_COMPONENT_ARM_DISARM).result
+            assert refused == R.MAV_RESULT_TEMPORARILY_REJECTED
             for _ in range(10):
                 setpoint()
                 conn.recv_match(blocking=True, timeout=0.05)

@@ -96,7 +96,8 @@ class AutopilotProfile(ABC):
         """Switch to the mode that takes our setpoints; returns once HEARTBEAT shows it.
 
         ``setpoint_stream_ready`` is set by the caller once setpoints are streaming;
-        PX4 waits for it (it refuses OFFBOARD without a stream), ArduPilot does not.
+        PX4 waits for it (it arms in OFFBOARD, or switches to it armed, only with a stream),
+        ArduPilot does not.
         """
 
     # --- arming, take-off, landing -------------------------------------------------

@@ -94,7 +94,7 @@ class Px4Profile(AutopilotProfile):
         except TimeoutError:
             raise LinkError(
                 f"px4: setpoints were not streaming within {limit:g} s; "
-                "PX4 refuses OFFBOARD without them"
+                "PX4 arms in OFFBOARD only with them"
             ) from None
 
         # CURRENT_MODE (development.xml) reports a switch before the 1 Hz HEARTBEAT;

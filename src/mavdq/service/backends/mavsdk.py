@@ -222,7 +222,7 @@ class MavsdkBackend:
         except TimeoutError:
             raise LinkError(
                 f"mavsdk: setpoints were not streaming within {limit:g} s; "
-                "PX4 refuses OFFBOARD without them"
+                "PX4 arms in OFFBOARD only with them"
             ) from None
         await self.vehicle.start_offboard(retry_after_s=loop.period)
         await self._expect(

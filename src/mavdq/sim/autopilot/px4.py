@@ -196,13 +196,20 @@ class Px4Autopilot(MockAutopilot[Mode]):
     # --- modes ----------------------------------------------------------------
 
     def set_mode(self, mode: Mode) -> int:
-        """User intention change: ACCEPTED or TEMPORARILY_REJECTED (Commander.cpp)."""
+        """User intention change: ACCEPTED or TEMPORARILY_REJECTED (Commander.cpp).
+
+        Disarmed, PX4 takes any mode it has ("Always allow mode change while disarmed",
+        UserModeIntention::change): OFFBOARD without setpoints, or HOLD before the
+        estimate, is refused at arming instead (:meth:`arming_refusal`). The manual modes
+        stay refused: the mock has no RC to fly them with."""
         if mode[0] in MANUAL_INPUT_MODES:
             self.statustext(
                 mavlink.MAV_SEVERITY_CRITICAL, "Switching mode denied: no manual control"
             )
             return TEMPORARILY_REJECTED
-        if mode == OFFBOARD:
+        if not self.armed and mode in (OFFBOARD, HOLD, TAKEOFF, LAND, RTL):
+            pass
+        elif mode == OFFBOARD:
             if not self.offboard_signal():
                 self.statustext(
                     mavlink.MAV_SEVERITY_CRITICAL,
