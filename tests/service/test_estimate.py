@@ -224,3 +224,18 @@ def test_the_assembler_turns_an_odometry_reset_counter_change_into_a_reset(
     assert [r.source for r in state.estimate.resets] == ["counter"]
     assert state.position is not None
     assert state.position.values[0] == pytest.approx(0.0, abs=1e-9)  # the 5 cm taken out
+
+
+def test_a_reported_reset_that_moves_no_position_moves_nothing(
+    settings: EstimateSettings,
+) -> None:
+    """PX4's ODOMETRY.reset_counter also counts its attitude and velocity resets (a heading
+    realignment after take-off): the next innovation is then noise, and taking it for a
+    step would move the mission's frame by it and report a reset that never was."""
+    times, samples = hover_track(10.0, noise_m=0.005, seed=5)
+    cond = EstimateConditioner(settings)
+    for i, (t, row) in enumerate(zip(times, samples, strict=True)):
+        if i == 400:
+            cond.expect_reset()
+        cond.condition(t, tuple(float(v) for v in row))  # type: ignore[arg-type]
+    assert cond.resets == [] and cond.offset == [0.0, 0.0, 0.0]

@@ -89,19 +89,24 @@ class EstimateConditioner:
         ODOMETRY and LOCAL_POSITION_NED are separate streams, so the jump may already have
         come: if the last sample's innovation stood out from the noise (beyond 3 σ) and was
         not taken, it is taken now, for every later sample. Otherwise the next sample's
-        innovation is the step, whatever its size, even across a telemetry gap.
+        innovation is the step, however far inside the gate, if it stands out from the
+        noise: PX4's counter also counts attitude and velocity resets (EKF2
+        PublishOdometry sums the quaternion, velocity and position reset counts), which
+        move no position; across a telemetry gap it is taken as it is.
         """
         last = self._last_innovation
         self._last_innovation = None
         if last is not None:
             time_boot_ms, d = last
-            if (
-                d[0] * d[0] + d[1] * d[1] > 9.0 * 2.0 * self._var_xy
-                or d[2] * d[2] > 9.0 * self._var_z
-            ):
+            if self._out_of_noise(d):
                 self._take_reset(time_boot_ms, d, None, "counter")
                 return
         self._counter_reset = True
+
+    def _out_of_noise(self, d: list[float]) -> bool:
+        """Whether an innovation stands out from the learnt noise (beyond 3 σ)."""
+        horizontal, vertical = d[0] * d[0] + d[1] * d[1], d[2] * d[2]
+        return horizontal > 9.0 * 2.0 * self._var_xy or vertical > 9.0 * self._var_z
 
     def condition(self, time_boot_ms: int, values: Values) -> Values:
         """The sample with every reset taken out and the velocity made consistent."""
@@ -138,7 +143,7 @@ class EstimateConditioner:
         b, p_hat = self.velocity_correction, self._p_hat
         d = [p[i] - (p_hat[i] + (0.5 * (prev[3 + i] + v[i]) + b[i]) * dt) for i in range(3)]
         s = self.settings
-        counter = self._counter_reset
+        counter = self._counter_reset and self._out_of_noise(d)
         self._counter_reset = False
         step = [0.0, 0.0, 0.0]
         d_xy2 = d[0] * d[0] + d[1] * d[1]
