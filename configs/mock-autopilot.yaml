@@ -29,6 +29,7 @@ common:
 px4:
   # PX4 SIH refuses arming for about 3 s after boot while EKF2 aligns (DESIGN §7).
   estimator_ready_s: 3.0
+  arming_delay_s: 0.0            # offboard rate setpoints reach the motors once armed
   # MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN (refused while armed, as PX4 does) or ArduPilot's
   # watchdog test: silent this long, then a fresh boot with time_boot_ms from 0.
   reboot_s: 2.0
@@ -80,6 +81,11 @@ ardupilot:
   # Real ArduPilot SITL takes about 40 s before EKF3 is ready to arm (DESIGN §7);
   # the mock is shorter by default so tests stay fast. Set 40 to feel the real thing.
   estimator_ready_s: 5.0
+  # ArduCopter/config.h ARMING_DELAY_SEC 2.0: motors.cpp keeps the motor interlock off
+  # this long after arming; then GUIDED gives zero throttle until the spool-up from the
+  # first positive thrust (MOT_SPOOL_TIME) reaches full range (mode_guided.cpp
+  # angle_control_run).
+  arming_delay_s: 2.0
   reboot_s: 3.0                  # silent this long after a reboot (see px4.reboot_s)
   version: {major: 4, minor: 5, patch: 7}
   # ArduPilot streams nothing but HEARTBEAT until asked (DESIGN §7).
@@ -94,6 +100,7 @@ ardupilot:
     WPNAV_SPEED_UP: {type: REAL32, value: 250.0}   # cm/s, climb rate at thrust 1.0
     WPNAV_SPEED_DN: {type: REAL32, value: 150.0}   # cm/s, descent rate at thrust 0.0
     LAND_SPEED: {type: INT16, value: 50}           # cm/s
+    MOT_SPOOL_TIME: {type: REAL32, value: 0.5}     # s, ground idle to full range
     DISARM_DELAY: {type: INT8, value: 10}          # s, disarm when landed
     ARMING_CHECK: {type: INT32, value: 1}
     ANGLE_MAX: {type: INT16, value: 3000}          # cdeg

@@ -154,7 +154,10 @@ link:
   px4: {offboard_loss_timeout_min_s: 0.2, offboard_loss_timeout_max_s: 2.0}
   # GUID_TIMEOUT accepted range: ArduPilot default 3 s (ArduCopter/Parameters.cpp), too
   # long to keep flying the last body rates: set to 1 s by --set-params
-  ardupilot: {guided_mode: GUIDED, guided_timeout_min_s: 0.2, guided_timeout_max_s: 1.0}
+  # arming_delay_s: ArduCopter/config.h ARMING_DELAY_SEC (motors.cpp: no motor output
+  # this long after arming), waited out before the mission's take-off starts.
+  ardupilot: {guided_mode: GUIDED, guided_timeout_min_s: 0.2, guided_timeout_max_s: 1.0,
+              arming_delay_s: 2.0}
   # In flight, ATTITUDE and LOCAL_POSITION_NED are asked for again (at most once per
   # reassert_period_s) when the autopilot sends them below low_rate_fraction of the loop
   # rate over that period, or leaves one silent for silence_share of

@@ -21,6 +21,7 @@ link:
     guided_mode: GUIDED
     guided_timeout_min_s: 0.2
     guided_timeout_max_s: 1.0
+    arming_delay_s: 0.1          # the mock runs faster than real time here
   streams:
     reassert_period_s: 1.0
     low_rate_fraction: 0.5

@@ -6,6 +6,7 @@ mock autopilot → 6-DOF plant → MAVLink bytes back, on the mock's virtual clo
 
 from __future__ import annotations
 
+import csv
 import json
 from pathlib import Path
 from typing import Any
@@ -86,6 +87,12 @@ def test_hover_on_the_ardupilot_flavour(tmp_path: Path) -> None:
     outcome = fly(plan, LinkChoice(url=None, mock_autopilot="ardupilot"), ui=_Quiet())
     assert outcome.report["autopilot"].startswith("ardupilot"), outcome.report
     assert outcome.report["passed"], outcome.report
+    # ArduPilot's motors start ARMING_DELAY_SEC after arming: waited out before the take-off,
+    # which then follows its reference (0.34 m below it when the take-off did not wait).
+    with (outcome.log_dir / "flight.csv").open() as rows:
+        below = [float(r["true_z"]) - float(r["ref_z"]) for r in csv.DictReader(rows)
+                 if r["phase"] == "takeoff"]  # fmt: skip
+    assert below and max(below) < 0.05, max(below)
 
 
 def test_lockstep_is_deterministic(tmp_path: Path, hover_flight: tuple[FlightPlan, Any]) -> None:

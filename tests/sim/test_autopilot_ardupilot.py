@@ -107,7 +107,8 @@ def takeoff(client: Client, autopilot: Any, altitude: float = 3.0) -> None:
     assert client.ack(R.MAV_CMD_COMPONENT_ARM_DISARM) == [R.MAV_RESULT_ACCEPTED]
     client.command(R.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, altitude)
     assert client.ack(R.MAV_CMD_NAV_TAKEOFF) == [R.MAV_RESULT_ACCEPTED]
-    client.run(altitude / (autopilot.params.get("WPNAV_SPEED_UP") / 100.0) + 3.0)
+    motors_start = autopilot.fcfg.arming_delay_s + autopilot.params.get("MOT_SPOOL_TIME")
+    client.run(motors_start + altitude / (autopilot.params.get("WPNAV_SPEED_UP") / 100.0) + 3.0)
 
 
 def height(autopilot: Any) -> float:
@@ -277,3 +278,23 @@ def test_auto_disarm_after_disarm_delay_on_the_ground() -> None:
     assert autopilot.armed
     client.run(1.0)
     assert not autopilot.armed
+
+
+def test_thrust_after_arming_flies_only_after_the_arming_delay_and_the_spool_up() -> None:
+    """motors.cpp: no motor output for ARMING_DELAY_SEC after arming; then mode_guided.cpp
+    holds zero throttle until the spool-up from the first positive thrust is complete."""
+    client, autopilot = ready_in_guided()
+    client.send(client.mav.param_set_encode(1, 1, b"GUID_OPTIONS", 8.0, R.MAV_PARAM_TYPE_INT32))
+    client.run(0.1)
+    client.command(R.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert client.ack(R.MAV_CMD_COMPONENT_ARM_DISARM) == [R.MAV_RESULT_ACCEPTED]
+    delay = autopilot.fcfg.arming_delay_s
+    spool = autopilot.params.get("MOT_SPOOL_TIME")
+    assert (delay, spool) == (2.0, 0.5)
+    armed_at = autopilot.armed_at
+    client.stream(armed_at + delay - 0.1 - autopilot.now, thrust=0.8)  # inside the delay
+    assert height(autopilot) < 0.01 and autopilot.armed
+    client.stream(armed_at + delay + spool - 0.1 - autopilot.now, thrust=0.8)  # spooling up
+    assert height(autopilot) < 0.01
+    client.stream(1.0, thrust=0.8)
+    assert height(autopilot) > 0.3

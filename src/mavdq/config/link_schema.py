@@ -12,7 +12,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
-from mavdq.config.strict import PositiveFloat, StrictModel
+from mavdq.config.strict import NonNegativeFloat, PositiveFloat, StrictModel
 
 Retries = Annotated[int, Field(ge=0, le=20)]
 Share = Annotated[float, Field(gt=0.0, lt=1.0)]
@@ -55,6 +55,10 @@ class ArduPilotSettings(StrictModel):
     guided_timeout_max_s: PositiveFloat = Field(
         description="GUID_TIMEOUT above this is refused (the last body rates would fly on "
         "that long after mavdq stopped)"
+    )
+    arming_delay_s: NonNegativeFloat = Field(
+        description="after arming, wait this long before the mission: the motors give no "
+        "thrust meanwhile (ArduCopter ARMING_DELAY_SEC)"
     )
 
 

@@ -64,6 +64,16 @@ class ArduPilotProfile(AutopilotProfile):
         # Both take SET_ATTITUDE_TARGET: ModeGuidedNoGPS derives from ModeGuided.
         return heartbeat.custom_mode in GUIDED_MODES
 
+    async def arm(self, endpoint: MavlinkEndpoint) -> None:
+        """Arm, then wait out the arming delay (``link.ardupilot.arming_delay_s``: after
+        arming, ArduCopter's motors.cpp keeps the motor interlock off ARMING_DELAY_SEC).
+        A take-off started at once climbs its reference while the motors stand still,
+        and the error it builds is flown off when they start (0.34 m on the mock's
+        hover). The spool-up that follows starts with the first thrust (MOT_SPOOL_TIME,
+        0.5 s by default), before a shaped take-off has moved."""
+        await super().arm(endpoint)
+        await asyncio.sleep(self.settings.ardupilot.arming_delay_s)
+
     async def enter_offboard(
         self, endpoint: MavlinkEndpoint, setpoint_stream_ready: asyncio.Event
     ) -> None:

@@ -42,6 +42,7 @@ from mavdq.sim.autopilot.controls import (
     Idle,
 )
 from mavdq.sim.autopilot.guidance import quat_from_yaw
+from mavdq.sim.autopilot.state_machine import EPS
 from mavdq.sim.autopilot.streams import data_stream_members
 
 if TYPE_CHECKING:
@@ -128,6 +129,8 @@ class ArduPilotAutopilot(MockAutopilot[int]):
         self.taking_off = False
         self.guided_angle = False  # GUIDED in its angle sub-mode (SET_ATTITUDE_TARGET)
         self.angle_timed_out = False
+        self._spool_from: float | None = None
+        """when the spool-up after the arming delay began (None: not yet)"""
         self._set_angle_boost(False)
 
     def on_reboot(self) -> None:
@@ -317,20 +320,35 @@ class ArduPilotAutopilot(MockAutopilot[int]):
             self.control = ClimbRate(-climb, q=q, rates=rates)
 
     def _apply_direct(self, landed: bool) -> None:
-        """Thrust-as-thrust targets: idle on the ground unless the thrust is positive."""
+        """Thrust-as-thrust targets: idle on the ground unless the thrust is positive and
+        the motors run (:meth:`motors_live`)."""
         control = self.control
         if not self.armed:
             return
         if isinstance(control, DirectAttitude):
-            if landed and control.thrust <= 0.0:
+            if landed and (control.thrust <= 0.0 or not self.motors_live(landed)):
                 self._apply_idle()
                 return
             self.plant.set_attitude_setpoint(control.q, control.thrust)
         elif isinstance(control, DirectRates):
-            if landed and control.thrust <= 0.0:
+            if landed and (control.thrust <= 0.0 or not self.motors_live(landed)):
                 self._apply_idle()
                 return
             self.plant.set_rate_setpoint(control.rates, control.thrust)
+
+    def motors_live(self, landed: bool) -> bool:
+        """On the ground after arming, thrust asked for reaches the motors only after the
+        arming delay (motors.cpp: the interlock stays off for ARMING_DELAY_SEC) and then the
+        spool-up from that first ask (MOT_SPOOL_TIME: GUIDED holds zero throttle until the
+        spool state is THROTTLE_UNLIMITED, mode_guided.cpp angle_control_run). Asked for
+        (the caller has positive thrust or a climb to give)."""
+        if not landed:
+            return True
+        if self.now - self.armed_at < self.fcfg.arming_delay_s - EPS:
+            return False
+        if self._spool_from is None:
+            self._spool_from = self.now
+        return self.now - self._spool_from >= self.params.get("MOT_SPOOL_TIME") - EPS
 
     # --- arming ---------------------------------------------------------------
 
@@ -346,6 +364,7 @@ class ArduPilotAutopilot(MockAutopilot[int]):
         return self.estimator_ready
 
     def on_armed(self) -> None:
+        self._spool_from = None
         if self.mode in (GUIDED, LOITER, POSHOLD, BRAKE):
             self.control = self.hold_here()
 

@@ -80,6 +80,10 @@ class FlavourConfig(_Schema):
     """What differs between the PX4 and the ArduPilot face."""
 
     estimator_ready_s: NonNegativeFloat
+    arming_delay_s: NonNegativeFloat = Field(
+        description="after arming the motors give no thrust this long (ArduCopter's "
+        "ARMING_DELAY_SEC); then, on the ground, they spool up first (MOT_SPOOL_TIME)"
+    )
     reboot_s: NonNegativeFloat = Field(
         description="after a reboot the autopilot is silent this long, then boots afresh"
     )

@@ -292,6 +292,11 @@ class FlightStateMachine(Generic[ModeT]):
     def _apply_idle(self) -> None:
         self.plant.set_rate_setpoint((0.0, 0.0, 0.0), 0.0)
 
+    def motors_live(self, landed: bool) -> bool:
+        """Whether thrust that is asked for now reaches the motors (a face with an arming
+        delay or a spool-up says no for a while after arming, on the ground)."""
+        return True
+
     def _apply_control(self, dt: float, landed: bool) -> None:
         control = self.control
         if not self.armed or isinstance(control, Idle):
@@ -311,14 +316,16 @@ class FlightStateMachine(Generic[ModeT]):
                 self.max_climb_rate(),
                 self.max_descent_rate(),
             )
-            if landed and not control.target.climbs_from(s.position_ned[2]):
+            if landed and not (
+                control.target.climbs_from(s.position_ned[2]) and self.motors_live(landed)
+            ):
                 self._apply_idle()  # on the ground with nothing to climb to: stay idle
                 self.position_loop.reset()
                 return
             self.plant.set_attitude_setpoint(q, thrust)
             return
         if isinstance(control, ClimbRate):
-            if landed and control.climb_rate_down >= 0.0:
+            if landed and (control.climb_rate_down >= 0.0 or not self.motors_live(landed)):
                 self._apply_idle()
                 self.vertical_loop.reset()
                 return
