@@ -340,8 +340,8 @@ class ArduPilotAutopilot(MockAutopilot[int]):
         """On the ground after arming, thrust asked for reaches the motors only after the
         arming delay (motors.cpp: the interlock stays off for ARMING_DELAY_SEC) and then the
         spool-up from that first ask (MOT_SPOOL_TIME: GUIDED holds zero throttle until the
-        spool state is THROTTLE_UNLIMITED, mode_guided.cpp angle_control_run). Asked for
-        (the caller has positive thrust or a climb to give)."""
+        spool state is THROTTLE_UNLIMITED, mode_guided.cpp angle_control_run). Called only
+        when thrust is asked for: the first call after the delay starts the spool-up."""
         if not landed:
             return True
         if self.now - self.armed_at < self.fcfg.arming_delay_s - EPS:

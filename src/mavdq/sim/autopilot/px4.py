@@ -207,24 +207,19 @@ class Px4Autopilot(MockAutopilot[Mode]):
                 mavlink.MAV_SEVERITY_CRITICAL, "Switching mode denied: no manual control"
             )
             return TEMPORARILY_REJECTED
-        if not self.armed and mode in (OFFBOARD, HOLD, TAKEOFF, LAND, RTL):
-            pass
-        elif mode == OFFBOARD:
-            if not self.offboard_signal():
-                self.statustext(
-                    mavlink.MAV_SEVERITY_CRITICAL,
-                    "Switching to Offboard is currently not available",
-                )
-                return TEMPORARILY_REJECTED
-        elif mode in (HOLD, TAKEOFF, LAND, RTL):
-            if not self.estimator_ready:
-                self.statustext(
-                    mavlink.MAV_SEVERITY_CRITICAL, "Switching mode denied: no local position"
-                )
-                return TEMPORARILY_REJECTED
-        else:
+        if mode != OFFBOARD and mode not in (HOLD, TAKEOFF, LAND, RTL):
             self.statustext(
                 mavlink.MAV_SEVERITY_CRITICAL, "Switching mode denied: mode not available"
+            )
+            return TEMPORARILY_REJECTED
+        if self.armed and mode == OFFBOARD and not self.offboard_signal():
+            self.statustext(
+                mavlink.MAV_SEVERITY_CRITICAL, "Switching to Offboard is currently not available"
+            )
+            return TEMPORARILY_REJECTED
+        if self.armed and mode != OFFBOARD and not self.estimator_ready:
+            self.statustext(
+                mavlink.MAV_SEVERITY_CRITICAL, "Switching mode denied: no local position"
             )
             return TEMPORARILY_REJECTED
         self._enter(mode)
