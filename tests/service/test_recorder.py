@@ -12,7 +12,7 @@ import pytest
 
 from mavdq.config import ControllerConfig
 from mavdq.control.registry import make_controller
-from mavdq.control.types import Reference, VehicleState
+from mavdq.control.types import Reference, Setpoint, VehicleState
 from mavdq.service.loop import TickRecord
 from mavdq.service.recorder import FlightRecorder
 
@@ -20,15 +20,23 @@ STATE = VehicleState((0.0, 0.0, -1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0
 HERE = Reference(position=(0.0, 0.0, -1.0))
 
 
+async def _recording(
+    config: ControllerConfig, path: Path, flush_period_s: float
+) -> tuple[FlightRecorder, Setpoint]:
+    """A started recorder of the paper's controller, and the setpoint of one tick."""
+    controller = make_controller("paper", config)
+    controller.reset(STATE, HERE)
+    setpoint = controller.update(STATE, HERE)
+    recorder = await FlightRecorder(path, controller, flush_period_s).start()
+    recorder.observe_state(STATE)
+    return recorder, setpoint
+
+
 @pytest.mark.realtime
 async def test_closing_while_a_write_waits_for_a_thread_keeps_every_row(
     x650: ControllerConfig, tmp_path: Path
 ) -> None:
-    controller = make_controller("paper", x650)
-    controller.reset(STATE, HERE)
-    setpoint = controller.update(STATE, HERE)
-    recorder = await FlightRecorder(tmp_path / "flight.csv", controller, 0.01).start()
-    recorder.observe_state(STATE)
+    recorder, setpoint = await _recording(x650, tmp_path / "flight.csv", 0.01)
     for k in range(40):
         recorder(TickRecord(0.01 * k, 0.0, "hold", False, False, HERE, setpoint))
     loop = asyncio.get_running_loop()
@@ -106,11 +114,7 @@ async def test_the_time_columns_keep_the_microsecond_far_from_boot(
     """Over a real link ``t`` is the event loop's clock, seconds since boot: written to 6
     significant digits it had 0.1 s steps after 3 h up, and identification read a 10 ms
     loop as a 100 ms one."""
-    controller = make_controller("paper", x650)
-    controller.reset(STATE, HERE)
-    setpoint = controller.update(STATE, HERE)
-    recorder = await FlightRecorder(tmp_path / "flight.csv", controller, 60.0).start()
-    recorder.observe_state(STATE)
+    recorder, setpoint = await _recording(x650, tmp_path / "flight.csv", 60.0)
     for k in range(3):
         recorder(TickRecord(17342.53 + 0.01 * k, 1234.56 + 0.01 * k, "hold", False, False,
                             HERE, setpoint))  # fmt: skip
