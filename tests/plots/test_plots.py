@@ -119,3 +119,19 @@ def test_report_refuses_a_folder_that_is_neither(
     err = capsys.readouterr().err
     assert "neither a flight folder (flight.csv) nor a campaign folder" in err
     assert main(["report", str(tmp_path / "nope")]) == 2
+
+
+def test_the_inputs_axes_name_what_each_level_logs() -> None:
+    """Rate level: rad/s and thrust above hover. Torque level: the paper's u of Eqs. 1-2,
+    which is not a torque (the torque is I·b₂·u, the lift m(g + b_z u_z)/tilt)."""
+    import numpy as np
+
+    from mavdq.plots.flight import FlightLog, _input_units
+
+    nan, one = np.full(3, np.nan), np.ones(3)
+    rate = FlightLog(Path("."), {"sp_thrust": one, "sp_tx": nan}, ["hold"] * 3)
+    torque = FlightLog(Path("."), {"sp_thrust": nan, "sp_tx": one}, ["hold"] * 3)
+    assert _input_units(rate)["x"] == "rad/s"
+    units = _input_units(torque)
+    assert "N" not in "".join(units.values())
+    assert units["x"] == "θ_ch'' = b₂ u" and units["z"] == "ξ_z'' = b_z u"
