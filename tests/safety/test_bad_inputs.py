@@ -142,6 +142,11 @@ MISSION_CASES: list[tuple[str, Callable[[Path], Path], tuple[str, ...]]] = [
         ("phase 2:step: duration_s 1 is shorter than its shape_s 2",),
     ),
     (
+        "a land key",  # it was read by nothing: land: false landed all the same
+        lambda p: _mission(p, lambda d: d.update(land=False)),
+        ("land: unknown key",),
+    ),
+    (
         "negative duration",
         lambda p: _mission(p, _phase(duration_s=-3.0)),
         ("phases.0.duration_s: expected a number > 0",),
