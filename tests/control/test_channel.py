@@ -119,6 +119,27 @@ def test_frozen_compensator_holds_its_state(x650) -> None:
     assert controller.status.z != before
 
 
+def test_an_input_cut_after_the_channel_advances_the_compensator_on_the_cut(x650) -> None:
+    """``command`` then ``apply(less)`` is ``update`` with the limit at ``less``: the
+    compensator integrates what was applied, and the tick counts as saturated."""
+    model = channel_models(x650)["x"]
+    gains = x650.channels.x
+    errors = (0.3, 0.2, 0.1, 0.05)
+    cut = ChannelController(model, gains.K, gains.f, 0.01)
+    limited = ChannelController(model, gains.K, gains.f, 0.01)
+    free = ChannelController(model, gains.K, gains.f, 0.01)
+    wanted = cut.command(errors, 0.0, -BIG, BIG)
+    assert cut.status.z == (0.0,) * model.order  # nothing advanced yet
+    less = 0.5 * wanted
+    cut.apply(less)
+    limited.update(errors, 0.0, min(less, -less), max(less, -less))
+    free.update(errors, 0.0, -BIG, BIG)
+    assert cut.status.u == less
+    assert cut.status.z == limited.status.z != free.status.z
+    assert cut.status.saturated and not free.status.saturated
+    assert cut.unsaturated_robust is None
+
+
 def _continuous_loop(model: ChannelModel, K, f: float, delta, e0: np.ndarray, times: np.ndarray):
     """The same loop in continuous time: plant + continuous compensator, solved tightly."""
     real = compensator_realisation(model, f)

@@ -22,6 +22,7 @@ from hypothesis import strategies as st
 from flight_harness import PointQuad
 from mavdq.config import ControllerConfig, load_controller_config
 from mavdq.control.decoupled import DecoupledController
+from mavdq.control.frames import body_rates_from_euler
 from mavdq.control.types import RateSetpoint, Reference, TorqueSetpoint, VehicleState
 from mavdq.model.channel_model import GRAVITY
 
@@ -95,12 +96,23 @@ def _check_rate_setpoint(
     assert abs(p) <= rp + TOL and abs(q) <= rp + TOL and abs(r) <= yr + TOL, sp
     assert limits.thrust_min - TOL <= sp.thrust <= limits.thrust_max + TOL, sp
 
-    # Tilt: each angle channel's command is held to gain·(±limit − angle), so beyond the
-    # limit it pulls back toward it (channel units: θ_ch = −θ, φ_ch = φ).
+    # What is sent is what the channels applied: their u (channel units: θ_ch = −θ,
+    # φ_ch = φ) mapped to body rates. Where the mapping passed a body-rate limit, the
+    # clamp's cut is in the applied u, so the compensators advance on what was sent.
     roll, pitch, _ = state.euler
+    applied = {ch: controller.channels[ch].status for ch in ("x", "y", "yaw")}
+    mapped = body_rates_from_euler((applied["y"].u, -applied["x"].u, applied["yaw"].u), roll, pitch)
+    assert all(abs(a - b) <= 1e-9 for a, b in zip(mapped, sp.body_rates, strict=True)), (
+        mapped,
+        sp.body_rates,
+    )
+
+    # Tilt: each angle channel's command is held to gain·(±limit − angle), so beyond the
+    # limit it pulls back toward it; unless a body rate was cut, which mixes the channels.
+    clamped = abs(p) >= rp - TOL or abs(q) >= rp - TOL or abs(r) >= yr - TOL
     tilt, gain = radians(limits.tilt_deg), limits.tilt_rate_gain
-    for channel, angle in (("x", -pitch), ("y", roll)):
-        u = controller.channels[channel].status.u
+    for channel, angle in (("x", -pitch), ("y", roll)) if not clamped else ():
+        u = applied[channel].u
         upper = min(rp, max(-rp, gain * (tilt - angle)))
         lower = max(-rp, min(rp, gain * (-tilt - angle)))
         assert lower - TOL <= u <= upper + TOL, (channel, angle, u)

@@ -67,6 +67,8 @@ class ChannelController:
         self._ad_matrix, self._bd_matrix = ad, bd
         self._z: tuple[float, ...] = (0.0,) * model.order
         self._last = (0.0, 0.0, 0.0, 0.0, False)
+        self._pending = (0.0, 0.0, 0.0, 0.0, 0.0, False)
+        """what :meth:`command` computed for :meth:`apply`: e_1, u, u_N, u_R, u_ff, saturated"""
 
     # ------------------------------------------------------------------ state
 
@@ -101,7 +103,16 @@ class ChannelController:
         ``e`` is ``(e_1..e_n)`` of Section 2; ``u_ff`` the reference feed-forward. A
         non-finite ``e`` or ``u_ff`` raises ValueError and leaves the compensator as it was.
         """
-        z = self._z
+        u = self.command(e, u_ff, u_min, u_max)
+        self.apply(u)
+        return u
+
+    def command(self, e: Sequence[float], u_ff: float, u_min: float, u_max: float) -> float:
+        """The first half of :meth:`update`: ``u`` within ``[u_min, u_max]``, nothing advanced.
+
+        For a caller whose own output stage may cut the command further (a body-rate
+        limit after the channels are mixed): it passes what was sent to :meth:`apply`.
+        """
         e1 = e[0]
         if self._order == 4:
             k1, k2, k3, k4 = self.K
@@ -109,7 +120,7 @@ class ChannelController:
         else:
             k1, k2 = self.K
             u_nominal = -(k1 * e1 + k2 * e[1])
-        u_robust = self._out_gain * (z[-1] - e1) if self.compensate else 0.0
+        u_robust = self._out_gain * (self._z[-1] - e1) if self.compensate else 0.0
         command = u_nominal + u_robust + u_ff
         if command - command != 0.0:
             # NaN or inf (x - x is NaN for both): NaN compares false with either limit and
@@ -125,11 +136,18 @@ class ChannelController:
             u, saturated = u_min, True
         else:
             u, saturated = command, False
+        self._pending = (e1, u, u_nominal, u_robust, u_ff, saturated)
+        return u
+
+    def apply(self, u: float) -> None:
+        """The second half: the compensator advances on ``u``, the input that was applied
+        after :meth:`command` (its own ``u``, or less where the output stage cut it, which
+        then counts as saturated)."""
+        e1, commanded, u_nominal, u_robust, u_ff, saturated = self._pending
         if not self.frozen:
             # The compensator sees the input Eq. 3 sees: applied minus feed-forward.
-            self._z = self._advance(z, e1, u - u_ff)
-        self._last = (u, u_nominal, u_robust, u_ff, saturated)
-        return u
+            self._z = self._advance(self._z, e1, u - u_ff)
+        self._last = (u, u_nominal, u_robust, u_ff, saturated or u != commanded)
 
 
 Step = Callable[[tuple[float, ...], float, float], tuple[float, ...]]

@@ -292,24 +292,32 @@ class DecoupledController:
     ) -> RateSetpoint:
         ch_x, ch_y, ch_yaw, ch_z = self._channel_order
         lo, hi = self._angle_rate_bounds(longitudinal_angle(pitch))
-        u_x = ch_x.update(errors["x"], ff[0], lo, hi)
+        u_x = ch_x.command(errors["x"], ff[0], lo, hi)
         lo, hi = self._angle_rate_bounds(lateral_angle(roll))
-        u_y = ch_y.update(errors["y"], ff[1], lo, hi)
+        u_y = ch_y.command(errors["y"], ff[1], lo, hi)
         yr = self._yaw_rate
-        u_yaw = ch_yaw.update(errors["yaw"], ff[2], -yr, yr)
+        u_yaw = ch_yaw.command(errors["yaw"], ff[2], -yr, yr)
         hover, t_min, t_max = self._hover, self._thrust_min, self._thrust_max
         lo, hi = self._height_bounds(climb, t_min * tilt - hover, t_max * tilt - hover)
         u_z = ch_z.update(errors["z"], ff[3], lo, hi)
         p, q, r = body_rates_from_euler((roll_command(u_y), pitch_command(u_x), u_yaw), roll, pitch)
         rp = self._rp_rate
+        if not (-rp <= p <= rp and -rp <= q <= rp and -yr <= r <= yr):
+            # Mixed into body rates, the channels' inputs can pass a body-rate limit (a
+            # fast pitch at a bank, a yaw-rate-limited turn while tilted). What is sent is
+            # clamped; each channel's compensator is told the input that clamp left it,
+            # or it would read the cut as a disturbance and wind up against it.
+            p = rp if p > rp else (-rp if p < -rp else p)
+            q = rp if q > rp else (-rp if q < -rp else q)
+            r = yr if r > yr else (-yr if r < -yr else r)
+            roll_dot, pitch_dot, u_yaw = euler_rates((p, q, r), roll, pitch)
+            u_x, u_y = longitudinal_angle(pitch_dot), lateral_angle(roll_dot)
+        ch_x.apply(u_x)
+        ch_y.apply(u_y)
+        ch_yaw.apply(u_yaw)
         thrust = (hover + u_z) / tilt
         return RateSetpoint(
-            (
-                rp if p > rp else (-rp if p < -rp else p),
-                rp if q > rp else (-rp if q < -rp else q),
-                yr if r > yr else (-yr if r < -yr else r),
-            ),
-            t_max if thrust > t_max else (t_min if thrust < t_min else thrust),
+            (p, q, r), t_max if thrust > t_max else (t_min if thrust < t_min else thrust)
         )
 
     def _update_torque(
