@@ -163,6 +163,8 @@ def test_ardupilot_guided_params_no_go_until_set(sim: Callable[..., Sim]) -> Non
     assert checks["param GUID_OPTIONS"]["values"]["value"] == 8
     assert checks["param GUID_TIMEOUT"]["values"]["value"] == 1.0
     assert checks["autopilot"]["values"]["firmware"] == _version(s, "ardupilot")
+    # judged by ArduPilot's own EKF flags, not the SYS_STATUS fallback
+    assert checks["estimator"]["detail"].startswith("EKF_STATUS_REPORT flags")
 
 
 def test_rates_the_autopilot_cannot_give_are_a_no_go(

@@ -8,6 +8,7 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import all as mavlink
 
+from mavdq.preflight.readiness import flags_verdict
 from mavdq.sim.autopilot import create_autopilot, load_autopilot_config
 from mavdq.sim.lockstep import LockstepMock
 from mavdq.sim.physics import Plant, load_mock_config
@@ -144,6 +145,30 @@ def test_request_data_stream_groups() -> None:
     client.send(client.mav.request_data_stream_encode(1, 1, R.MAV_DATA_STREAM_EXTRA1, 0, 0))
     client.run(0.05)
     assert of_type(client.run(1.0), "ATTITUDE") == []
+
+
+def test_the_ekf_reports_in_ekf_status_report_and_there_is_no_estimator_status() -> None:
+    """AP_NavEKF3 send_status_report, on request and in EXTRA3; flags that the readiness
+    rule mavdq flies by refuses before the position estimate and accepts after it."""
+    client, autopilot = make_ardupilot(estimator_ready_s=1.0)
+    ekf = R.MAVLINK_MSG_ID_EKF_STATUS_REPORT
+    client.command(R.MAV_CMD_REQUEST_MESSAGE, ekf)
+    early = of_type(client.run(0.2), "EKF_STATUS_REPORT")
+    assert len(early) == 1
+    assert "missing" in flags_verdict(early[0])[1]  # no horizontal position yet
+    client.command(R.MAV_CMD_REQUEST_MESSAGE, R.MAVLINK_MSG_ID_ESTIMATOR_STATUS)
+    assert client.ack(R.MAV_CMD_REQUEST_MESSAGE) == [R.MAV_RESULT_FAILED]
+    client.run(1.0)
+    client.send(client.mav.request_data_stream_encode(1, 1, R.MAV_DATA_STREAM_EXTRA3, 2, 1))
+    late = of_type(client.run(1.0), "EKF_STATUS_REPORT")
+    assert 1 <= len(late) <= 3
+    assert flags_verdict(late[-1]) == (True, f"EKF_STATUS_REPORT flags 0x{late[-1].flags:04x}")
+    assert autopilot.estimator_ready
+
+
+def test_a_stream_of_a_message_the_flavour_has_not_is_refused_at_build() -> None:
+    with pytest.raises(ValueError, match="ESTIMATOR_STATUS: not a message ardupilot sends"):
+        make_ardupilot(streams_hz={"HEARTBEAT": 1.0, "ESTIMATOR_STATUS": 1.0})
 
 
 def test_arming_and_guided_are_refused_before_ready_with_failed() -> None:

@@ -57,8 +57,10 @@ def test_fast_encode_is_byte_identical_to_pymavlink(msg: Any) -> None:
 
 def test_every_streamed_message_encodes_like_pymavlink_and_decodes() -> None:
     """All builders of both flavours, through the fast path, after the estimator is ready."""
+    built: set[int] = set()
     for flavour in ("px4", "ardupilot"):
         autopilot = build_autopilot(flavour, scenario="calm")
+        built |= set(autopilot._builders)
         autopilot.advance(autopilot.fcfg.estimator_ready_s + 0.1)
         parser = mavlink.MAVLink(None)
         for msg_id, builder in autopilot._builders.items():
@@ -70,7 +72,7 @@ def test_every_streamed_message_encodes_like_pymavlink_and_decodes() -> None:
             assert data == _reference_pack(msg, seq), mavlink.mavlink_map[msg_id].msgname
             (decoded,) = parser.parse_buffer(data)
             assert decoded.get_msgId() == msg_id
-        assert len(autopilot._builders) == len(STREAMABLE)
+    assert built == set(STREAMABLE.values())  # each flavour its own estimator report
 
 
 @pytest.mark.parametrize(

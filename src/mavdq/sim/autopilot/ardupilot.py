@@ -16,6 +16,8 @@ Sources (ArduPilot):
   without a target it levels, zeroes rates and holds altitude; positive thrust or
   climb rate on the ground takes off; ``set_throttle_out(thrust, true, ...)`` applies
   the angle boost in thrust mode;
+* EKF_STATUS_REPORT (EXTRA3, or on request) instead of PX4's ESTIMATOR_STATUS:
+  AP_NavEKF3_Outputs.cpp ``send_status_report``;
 * NAV_TAKEOFF: ``Mode::do_user_takeoff`` (armed, landed, GUIDED-like mode), FAILED otherwise;
 * auto-disarm: Copter::auto_disarm_check (DISARM_DELAY on the ground), ModeLand
   disarms on touchdown.
@@ -32,6 +34,7 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import all as mavlink
 
+from mavdq.sim.autopilot import telemetry
 from mavdq.sim.autopilot.base import MockAutopilot
 from mavdq.sim.autopilot.commands import ACCEPTED, DENIED, FAILED, UNSUPPORTED, Command
 from mavdq.sim.autopilot.controls import (
@@ -146,6 +149,13 @@ class ArduPilotAutopilot(MockAutopilot[int]):
         self.plant.set_angle_boost(enabled)
 
     # --- telemetry ------------------------------------------------------------
+
+    # ArduPilot reports its EKF in EKF_STATUS_REPORT and has no ESTIMATOR_STATUS
+    # (GCS_Common.cpp mavlink_id_to_ap_message_id knows no such id: FAILED, as here).
+    estimator_report_id = mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT
+
+    def build_estimator_report(self) -> mavlink.MAVLink_ekf_status_report_message:
+        return telemetry.ekf_status_report(self.estimator_ready)
 
     def heartbeat_fields(self) -> tuple[int, int, int]:
         base = (

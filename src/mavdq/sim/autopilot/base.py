@@ -29,6 +29,7 @@ from mavdq.sim.autopilot.handlers import MavlinkHandlers
 from mavdq.sim.autopilot.params import Encoding, ParamTable
 from mavdq.sim.autopilot.scheduler import EventScheduler
 from mavdq.sim.autopilot.state_machine import FlightStateMachine, ModeT
+from mavdq.sim.autopilot.streams import STREAMABLE
 
 if TYPE_CHECKING:
     from mavdq.sim.physics.params import Telemetry
@@ -71,6 +72,12 @@ class MockAutopilot(EventScheduler, MavlinkHandlers[ModeT], FlightStateMachine[M
         self._init_scheduler(telemetry_cfg, self.fcfg.streams_hz)
         self._init_state_machine()
         self._init_handlers()
+        foreign = [n for n in self.fcfg.streams_hz if STREAMABLE[n] not in self._builders]
+        if foreign:
+            raise ValueError(
+                f"{self.flavour}.streams_hz: {', '.join(foreign)}: not a message "
+                f"{self.flavour} sends"
+            )
         plant.set_armed(False)
         self._apply_idle()
 

@@ -83,7 +83,7 @@ class MavlinkHandlers(Generic[ModeT]):
             ),
             mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: self._build_local_position,
             mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self._build_global_position,
-            mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS: self._build_estimator_status,
+            self.estimator_report_id: self.build_estimator_report,
             mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: lambda: telemetry.extended_sys_state(
                 self.landed_state()
             ),
@@ -302,8 +302,12 @@ class MavlinkHandlers(Generic[ModeT]):
             return None
         return telemetry.global_position_int(self.snapshot(), self.common.home, self.home_ned[2])
 
-    def _build_estimator_status(self) -> mavlink.MAVLink_estimator_status_message:
-        return telemetry.estimator_status(self.uptime, self.estimator_ready)
+    estimator_report_id: int = mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS
+    """the message the face reports its estimator's state in (PX4's, unless overridden)"""
+
+    def build_estimator_report(self) -> Message:
+        report: Message = telemetry.estimator_status(self.uptime, self.estimator_ready)
+        return report
 
     def _build_home_position(self) -> mavlink.MAVLink_home_position_message | None:
         if self.home_ned is None:

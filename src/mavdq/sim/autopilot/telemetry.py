@@ -51,6 +51,28 @@ ESTIMATOR_ALL_GOOD = (
     | mavlink.ESTIMATOR_PRED_POS_HORIZ_ABS
 )
 
+# EKF_STATUS_REPORT flags ArduPilot's EKF3 sets (libraries/AP_NavEKF3/AP_NavEKF3_Outputs.cpp
+# NavEKF3_core::send_status_report, from its filter status): with a position, everything
+# an ESTIMATOR_ALL_GOOD says; before one, attitude and height in constant-position mode.
+EKF_ALL_GOOD = (
+    mavlink.EKF_ATTITUDE
+    | mavlink.EKF_VELOCITY_HORIZ
+    | mavlink.EKF_VELOCITY_VERT
+    | mavlink.EKF_POS_HORIZ_REL
+    | mavlink.EKF_POS_HORIZ_ABS
+    | mavlink.EKF_POS_VERT_ABS
+    | mavlink.EKF_PRED_POS_HORIZ_REL
+    | mavlink.EKF_PRED_POS_HORIZ_ABS
+)
+EKF_CONSTANT_POSITION = (
+    mavlink.EKF_ATTITUDE
+    | mavlink.EKF_VELOCITY_VERT
+    | mavlink.EKF_POS_VERT_ABS
+    | mavlink.EKF_CONST_POS_MODE
+)
+EKF_TEST_RATIO = 0.1
+"""the report's "variances" are innovation test ratios (< 0.5 healthy): a quiet SITL's"""
+
 
 class Snapshot(NamedTuple):
     """The part of a measured PlantState that telemetry needs, as plain floats.
@@ -207,6 +229,14 @@ def estimator_status(t: float, ready: bool) -> mavlink.MAVLink_estimator_status_
     return mavlink.MAVLink_estimator_status_message(
         int(t * 1e6), flags, 0.1, 0.1, 0.1, 0.1, 0.0, 0.0, accuracy, accuracy
     )
+
+
+def ekf_status_report(ready: bool) -> mavlink.MAVLink_ekf_status_report_message:
+    """ArduPilot's EKF_STATUS_REPORT: velocity, horizontal and vertical position, compass
+    and terrain test ratios, then the flags (the message's field order)."""
+    r = EKF_TEST_RATIO
+    flags = EKF_ALL_GOOD if ready else EKF_CONSTANT_POSITION
+    return mavlink.MAVLink_ekf_status_report_message(flags, r, r, r, r, 0.0, 0.0)
 
 
 def extended_sys_state(landed_state: int) -> mavlink.MAVLink_extended_sys_state_message:
