@@ -433,6 +433,30 @@ def test_attitude_quaternion_target_is_flown_as_attitude() -> None:
     assert autopilot.mode_name() == "OFFBOARD"
 
 
+def test_an_ignored_thrust_is_zero_thrust_as_on_px4() -> None:
+    """mavlink_receiver.cpp fills the body-rate setpoint's thrust only when it is not
+    ignored, in a zero-initialised setpoint: THROTTLE_IGNORE in OFFBOARD drops the vehicle."""
+    client, autopilot = make_px4(estimator_ready_s=0.2)
+    client.run(0.3)
+    _fly_offboard(client, climb_s=1.0)
+    climbing = autopilot.plant.true_state().velocity_ned[2]
+    ignore = (
+        mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
+        | mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
+    )
+    for _ in range(25):
+        client.send(
+            client.mav.set_attitude_target_encode(
+                int(client.mock.now * 1000), 1, 1, ignore, (1.0, 0.0, 0.0, 0.0), 0, 0, 0, 0.9
+            )
+        )
+        client.run(0.02)
+    assert autopilot.mode_name() == "OFFBOARD"
+    # 0.5 s in free fall gains 4.9 m/s downwards (less the setpoint delay and motor lag);
+    # the 0.75 climb thrust kept would have kept accelerating it upwards.
+    assert autopilot.plant.true_state().velocity_ned[2] > climbing + 3.5
+
+
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
 def test_malformed_input_never_stops_the_autopilot(flavour: str) -> None:
     autopilot = build_autopilot(flavour, scenario="calm")

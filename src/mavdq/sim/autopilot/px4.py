@@ -14,7 +14,9 @@ Sources (PX4-Autopilot):
   COM_DISARM_LAND after landing);
 * SET_ATTITUDE_TARGET: src/modules/mavlink/mavlink_receiver.cpp
   ``handle_message_set_attitude_target`` (attitude unless ignored, else body rates
-  when roll and pitch rates are both given; thrust t becomes body thrust -t).
+  when roll and pitch rates are both given; thrust t becomes body thrust -t, and an
+  ignored thrust (THROTTLE_IGNORE) is zero: the setpoint is zero-initialised and its
+  thrust filled only when given).
 
 Simplification, said plainly: the mock has no RC. Modes that need manual control
 (MANUAL, ALTCTL, POSCTL, ACRO, STABILIZED) are refused, and COM_OBL_RC_ACT values that
@@ -172,9 +174,9 @@ class Px4Autopilot(MockAutopilot[Mode]):
             q = (w / norm, x / norm, y / norm, z / norm)
             target = AttitudeTarget(target.t, mask, q, target.rates, target.thrust)
         if mask & _THRUST_IGNORE:
-            previous = self.last_target
-            thrust = previous.thrust if previous is not None else 0.0
-            target = AttitudeTarget(target.t, mask, target.q, target.rates, thrust)
+            # PX4 fills the setpoint's thrust only when it is not ignored, in a setpoint
+            # it zero-initialises: an ignored thrust is zero thrust, not the last one.
+            target = AttitudeTarget(target.t, mask, target.q, target.rates, 0.0)
         self.last_target = target
         if self.mode == OFFBOARD:
             self._apply_offboard(target)
