@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 from flight_harness import PointQuad
 from mavdq.config import ControllerConfig, load_controller_config
 from mavdq.control.decoupled import DecoupledController
-from mavdq.control.frames import body_rates_from_euler
+from mavdq.control.frames import body_rates_from_euler, euler_rates
 from mavdq.control.types import RateSetpoint, Reference, TorqueSetpoint, VehicleState
 from mavdq.model.channel_model import GRAVITY
 
@@ -184,6 +184,23 @@ def _check_torque_setpoint(
     # Each Euler acceleration is within angular_accel_max; the body axes mix at most two.
     for torque, inertia in zip(sp.torque_frd, out.inertia_kg_m2, strict=True):
         assert abs(torque) <= 2.0 * inertia * limits.angular_accel_max + TOL, sp
+    # Tilt: the angle may turn toward the limit at gain·(limit − angle) at most, and the
+    # acceleration is held to accel_gain·(that rate − rate); beyond the limit and still
+    # turning out, it pulls back (channel units: θ_ch = −θ, φ_ch = φ).
+    roll, pitch, _ = state.euler
+    roll_dot, pitch_dot, _ = euler_rates(state.body_rates, roll, pitch)
+    tilt, k_angle, k_rate = radians(limits.tilt_deg), limits.tilt_rate_gain, limits.tilt_accel_gain
+    for channel, angle, rate in (("x", -pitch, -pitch_dot), ("y", roll, roll_dot)):
+        accel = controller.models[channel].b[1] * controller.channels[channel].status.u
+        upper = k_rate * (k_angle * (tilt - angle) - rate)
+        lower = k_rate * (k_angle * (-tilt - angle) - rate)
+        tol = 1e-9 * (1.0 + abs(accel))
+        assert accel <= max(upper, -limits.angular_accel_max) + tol, (channel, angle, rate, accel)
+        assert accel >= min(lower, limits.angular_accel_max) - tol, (channel, angle, rate, accel)
+        if angle > tilt and rate >= 0.0:
+            assert accel < 0.0, (channel, angle, rate, accel)
+        if angle < -tilt and rate <= 0.0:
+            assert accel > 0.0, (channel, angle, rate, accel)
     used = _tilt_used(controller, state)
     mass = out.mass_kg
     _check_vertical(

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -137,6 +138,38 @@ def test_paper_gains_with_redesigned_height_pass_hover(tmp_path: Path) -> None:
     assert plan.config.channels.x.K == [1.0, 3.0, 6.0, 2.0]  # the rest is the paper's
     outcome = fly(plan, LinkChoice(url=None), ui=_Quiet())
     assert outcome.report["passed"], outcome.report
+
+
+@pytest.mark.slow
+def test_a_raw_10_m_step_at_torque_level_keeps_within_the_tilt_limit(tmp_path: Path) -> None:
+    """The torque level commands angular acceleration, so its tilt bound acts on the
+    rate the angle turns at: without it this step tilted the vehicle to 54.6° (35° limit)."""
+    config = REPO / "configs/paper-table1-kz-redesigned.yaml"
+    mission = tmp_path / "raw10.yaml"
+    mission.write_text(
+        f"""name: raw10
+description: a raw 10 m north step
+config: {config}
+takeoff: {{height_m: 2.0, duration_s: 3.0, settle_s: 2.0}}
+phases:
+  - {{name: step, kind: step, to: {{north: 10.0, east: 0.0, height: 2.0}}, shape: raw,
+     duration_s: 12.0, settle_s: 8.0}}
+criteria:
+  steady_max_abs: {{x: 0.15, y: 0.10, z: 0.05, yaw_deg: 2.0}}
+"""
+    )
+    plan = _plan(mission, tmp_path)
+    outcome = fly(plan, LinkChoice(url=None), ui=_Quiet())
+    write_report(outcome, None)
+    with (outcome.log_dir / "flight.csv").open() as rows:
+        logged = [
+            (float(r["roll"]), float(r["pitch"]), float(r["x"])) for r in csv.DictReader(rows)
+        ]
+    flown = [row for row in logged if all(math.isfinite(v) for v in row)]
+    tilt = max(math.degrees(math.acos(math.cos(r) * math.cos(p))) for r, p, _ in flown)
+    limit = plan.config.limits.tilt_deg
+    assert limit - 10.0 < tilt <= limit + 1.0, tilt  # it does lean to the limit, not past it
+    assert flown[-1][2] > 9.0  # and gets there
 
 
 def test_nominal_controller_flies_hover_but_keeps_the_height_offset(

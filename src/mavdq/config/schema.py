@@ -181,6 +181,14 @@ class TorqueLimits(_VerticalSpeedLimits):
     """Saturation of the torque-level outputs (paper interface)."""
 
     tilt_deg: Annotated[float, Field(gt=0.0, lt=80.0)]
+    tilt_rate_gain: PositiveFloat = Field(
+        description="1/s; near the tilt limit the angle is to turn at no more than "
+        "tilt_rate_gain * (tilt limit - angle)"
+    )
+    tilt_accel_gain: PositiveFloat = Field(
+        description="1/s; the angular acceleration held to tilt_accel_gain * (that rate - "
+        "the angle's rate)"
+    )
     angular_accel_max: PositiveFloat = Field(description="rad/s², per axis")
     thrust_min_n: NonNegativeFloat
     thrust_max_n: PositiveFloat

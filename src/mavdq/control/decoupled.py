@@ -98,6 +98,11 @@ class DecoupledController:
             self._thrust_min = rate_limits.thrust_min
             self._thrust_max = rate_limits.thrust_max
         else:
+            torque_limits = config.limits
+            self._tilt = radians(torque_limits.tilt_deg)
+            self._tilt_gain = torque_limits.tilt_rate_gain
+            self._tilt_accel = torque_limits.tilt_accel_gain
+            self._accel = torque_limits.angular_accel_max
             out = config.torque_output
             self._mass = out.mass_kg
             self._inertia = tuple(out.inertia_kg_m2)
@@ -281,6 +286,19 @@ class DecoupledController:
         lower = -rate if lower < -rate else (rate if lower > rate else lower)
         return lower, upper
 
+    def _angle_accel_bounds(self, angle: float, rate: float) -> tuple[float, float]:
+        """Angular-acceleration bounds (channel units, rad/s²) that keep the channel angle
+        inside the tilt limit at torque level: the rate toward the limit is held to
+        ``tilt_rate_gain·(±limit − angle)``, by ``tilt_accel_gain`` times its excess,
+        within ``±angular_accel_max``. Beyond the limit and still turning out, both
+        bounds pull back."""
+        limit, k_angle, k_rate, accel = self._tilt, self._tilt_gain, self._tilt_accel, self._accel
+        upper = k_rate * (k_angle * (limit - angle) - rate)
+        lower = k_rate * (k_angle * (-limit - angle) - rate)
+        upper = accel if upper > accel else (-accel if upper < -accel else upper)
+        lower = -accel if lower < -accel else (accel if lower > accel else lower)
+        return lower, upper
+
     def _update_rate(
         self,
         errors: dict[ChannelName, tuple[float, ...]],
@@ -333,8 +351,12 @@ class DecoupledController:
         accel = limits.angular_accel_max  # type: ignore[union-attr]
         b2x, b2y = models["x"].b[1], models["y"].b[1]
         b_yaw, b_z = models["yaw"].b[0], models["z"].b[0]
-        u_x = ch["x"].update(errors["x"], ff[0], -accel / b2x, accel / b2x)
-        u_y = ch["y"].update(errors["y"], ff[1], -accel / b2y, accel / b2y)
+        roll, pitch, _ = state.euler
+        roll_dot, pitch_dot, _ = euler_rates(state.body_rates, roll, pitch)
+        lo, hi = self._angle_accel_bounds(longitudinal_angle(pitch), longitudinal_angle(pitch_dot))
+        u_x = ch["x"].update(errors["x"], ff[0], lo / b2x, hi / b2x)
+        lo, hi = self._angle_accel_bounds(lateral_angle(roll), lateral_angle(roll_dot))
+        u_y = ch["y"].update(errors["y"], ff[1], lo / b2y, hi / b2y)
         u_yaw = ch["yaw"].update(errors["yaw"], ff[2], -accel / b_yaw, accel / b_yaw)
         mass = self._mass
         # Lift T gives vertical acceleration T·tilt/m - g = b_z u_z.
@@ -342,7 +364,6 @@ class DecoupledController:
         u_max = (limits.thrust_max_n * tilt / mass - GRAVITY) / b_z  # type: ignore[union-attr]
         lo, hi = self._height_bounds(climb, u_min, u_max)
         u_z = ch["z"].update(errors["z"], ff[3], lo, hi)
-        roll, pitch, _ = state.euler
         # Eq. 1-2: φ'' = b2y u_y, θ_ch'' = b2x u_x (θ'' = -b2x u_x), ψ'' = b_ψ u_ψ.
         euler_accel = (roll_command(b2y * u_y), pitch_command(b2x * u_x), b_yaw * u_yaw)
         body_accel = body_rates_from_euler(euler_accel, roll, pitch)
