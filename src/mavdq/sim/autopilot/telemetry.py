@@ -232,8 +232,8 @@ def estimator_status(t: float, ready: bool) -> mavlink.MAVLink_estimator_status_
 
 
 def ekf_status_report(ready: bool) -> mavlink.MAVLink_ekf_status_report_message:
-    """ArduPilot's EKF_STATUS_REPORT: velocity, horizontal and vertical position, compass
-    and terrain test ratios, then the flags (the message's field order)."""
+    """ArduPilot's EKF_STATUS_REPORT: the flags, then the velocity, horizontal position,
+    vertical position and compass test ratios (no terrain or airspeed estimate)."""
     r = EKF_TEST_RATIO
     flags = EKF_ALL_GOOD if ready else EKF_CONSTANT_POSITION
     return mavlink.MAVLink_ekf_status_report_message(flags, r, r, r, r, 0.0, 0.0)
