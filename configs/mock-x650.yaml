@@ -166,6 +166,17 @@ scenarios:
     sensors:
       attitude_bias_rad: [0.005236, 0.005236, 0.0]
 
+  estimate_tilt:
+    description: >-
+      default, with the attitude estimate tilted 0.3 deg about north and east, fixed in
+      NED (an inertial attitude error keeps its direction while the body yaws; one from
+      an accelerometer bias turns with the body, as attitude_bias): attitude_bias's calm
+      offset at heading north, and the yaw-turn transients ArduPilot SITL shows on the
+      waypoints mission, which the body-frame bias does not make
+    base: default
+    sensors:
+      attitude_tilt_ned_rad: [0.005236, 0.005236]
+
   combined:
     description: wind + turbulence + mass_error + motor_loss + noisy + estimator at once
     base: noisy

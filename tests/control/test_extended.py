@@ -149,6 +149,28 @@ def test_extended_removes_an_attitude_bias_of_three_tenths_of_a_degree(tmp_path:
         assert _steady(extended, axis) < 0.02
 
 
+@pytest.mark.slow
+def test_a_tilt_of_the_estimate_fixed_in_ned_moves_the_paper_in_yaw_turns_not_extended(
+    tmp_path: Path,
+) -> None:
+    """The signature ArduPilot SITL shows on the waypoints mission: excursions that build
+    in each 90° turn and decay after it. A NED-fixed tilt of the estimate (estimate_tilt)
+    makes them, where the same 0.3° as a body-frame bias (attitude_bias), which turns with
+    the vehicle, does not: the heading frame turns under the paper's channel compensators'
+    states. extended holds the NED part in NED, within the 0.05 m a yaw turn may cost."""
+    waypoints = REPO / "missions" / "waypoints.yaml"
+    flown = {
+        (scenario, c): fly_scenario(waypoints, scenario, tmp_path / f"{scenario}-{c}", controller=c)
+        for scenario, c in (("estimate_tilt", "paper"), ("attitude_bias", "paper"),
+                            ("estimate_tilt", "extended"))
+    }  # fmt: skip
+    for axis in ("x", "y"):
+        ned = flown["estimate_tilt", "paper"]["axes_true"][axis]["max_abs"]
+        body = flown["attitude_bias", "paper"]["axes_true"][axis]["max_abs"]
+        assert ned > body + 0.01, (axis, ned, body)
+        assert flown["estimate_tilt", "extended"]["axes_true"][axis]["max_abs"] <= 0.05
+
+
 def test_the_paper_compensator_removes_the_height_offset_mass_error_leaves(
     tmp_path: Path,
 ) -> None:

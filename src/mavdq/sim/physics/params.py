@@ -188,6 +188,12 @@ class Sensors(_Schema):
     velocity_bias_m_s: Vec3 = (0.0, 0.0, 0.0)
     attitude_noise_rad: NonNegativeFloat = 0.0
     attitude_bias_rad: Vec3 = (0.0, 0.0, 0.0)
+    """a rotation of the estimate in the body frame: it turns with the vehicle"""
+    attitude_tilt_ned_rad: tuple[float, float] = Field(
+        default=(0.0, 0.0),
+        description="the estimate tilted about north and east, fixed in NED: an "
+        "estimator's tilt error keeps its direction while the vehicle yaws",
+    )
     rate_noise_rad_s: NonNegativeFloat = 0.0
     rate_bias_rad_s: Vec3 = (0.0, 0.0, 0.0)
 

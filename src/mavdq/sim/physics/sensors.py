@@ -3,7 +3,10 @@
 White noise (1σ per axis) plus a constant bias on position, velocity, body
 rates and attitude. Attitude error is a small rotation applied in the body
 frame (``q_meas = q ⊗ exp(bias + noise)``), so the measured quaternion stays a
-unit quaternion and the Euler angles are computed from it.
+unit quaternion and the Euler angles are computed from it; a tilt of the estimate
+fixed in NED (``attitude_tilt_ned_rad``) is applied on the other side,
+``exp(tilt) ⊗ q ⊗ exp(bias + noise)``: an estimator's tilt error about north and east
+keeps its direction while the vehicle yaws, a body-frame bias turns with it.
 """
 
 from __future__ import annotations
@@ -12,7 +15,13 @@ import math
 
 import numpy as np
 
-from mavdq.rotations import Quat, Vec3, quat_to_euler
+from mavdq.rotations import (
+    Quat,
+    Vec3,
+    quat_from_axis_angle_vector,
+    quat_multiply,
+    quat_to_euler,
+)
 from mavdq.sim.physics.allocation import Motors4
 from mavdq.sim.physics.params import Sensors
 from mavdq.sim.physics.state import PlantState
@@ -26,7 +35,7 @@ _NOISE_BLOCK = 512  # measurements' worth of normals per numpy call
 class SensorModel:
     """Seeded measurement model; each ``measure`` call draws fresh noise."""
 
-    __slots__ = ("_block", "_cfg", "_coeffs", "_index", "_rng", "silent")
+    __slots__ = ("_block", "_cfg", "_coeffs", "_index", "_rng", "_tilt", "silent")
 
     def __init__(self, cfg: Sensors, rng: np.random.Generator) -> None:
         self._cfg = cfg
@@ -42,6 +51,11 @@ class SensorModel:
             *c.attitude_bias_rad, c.attitude_noise_rad,
             *c.rate_bias_rad_s, c.rate_noise_rad_s,
         )  # fmt: skip
+        tn, te = c.attitude_tilt_ned_rad
+        self._tilt: Quat | None = (
+            quat_from_axis_angle_vector((tn, te, 0.0)) if tn != 0.0 or te != 0.0 else None
+        )
+        """exp(tilt) of the NED-fixed tilt, None without one"""
 
     def _normals(self) -> list[float]:
         if self._index >= _NOISE_BLOCK:
@@ -116,7 +130,7 @@ class SensorModel:
         x = aw * bx + ax * bw + ay * bz - az * by
         y = aw * by - ax * bz + ay * bw + az * bx
         z = aw * bz + ax * by - ay * bx + az * bw
-        q = (w, x, y, z)
+        q = (w, x, y, z) if self._tilt is None else quat_multiply(self._tilt, (w, x, y, z))
         return (
             (p0 + pb0 + ps * n0, p1 + pb1 + ps * n1, p2 + pb2 + ps * n2),
             (v0 + vb0 + vs * n3, v1 + vb1 + vs * n4, v2 + vb2 + vs * n5),
