@@ -53,6 +53,24 @@ class LockstepTransport:
             await asyncio.sleep(max(ahead, 0.0))
 
 
+@pytest.fixture
+def settings(settings: LinkSettings) -> LinkSettings:
+    """The link tests' settings with wall-clock margin for the waits that follow the mock.
+
+    The mock runs on a pump paced at SPEED times wall time, in a process a loaded machine
+    can stall for longer than the 0.15 s the link tests' failure cases use: a stall there
+    is no COMMAND_ACK, not a finding (seen: SET_MESSAGE_INTERVAL timed out with both cores
+    busy). What these tests check is the autopilots' rules, so they wait a second.
+    """
+    return settings.model_copy(
+        update={
+            "command": settings.command.model_copy(update={"timeout_s": 1.0}),
+            "params": settings.params.model_copy(update={"timeout_s": 1.0}),
+            "setpoint_stream_timeout_s": 1.0,
+        }
+    )
+
+
 @pytest.fixture(params=["px4", "ardupilot"])
 async def mock_link(
     request: pytest.FixtureRequest, settings: LinkSettings
