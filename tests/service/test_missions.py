@@ -14,6 +14,7 @@ from typing import Any
 
 import pytest
 
+from lockstep_harness import fly_scenario
 from mavdq.config import load_controller_config
 from mavdq.mission import load_mission
 from mavdq.mission.loader import mission_config_path
@@ -170,6 +171,19 @@ criteria:
     limit = plan.config.limits.tilt_deg
     assert limit - 10.0 < tilt <= limit + 1.0, tilt  # it does lean to the limit, not past it
     assert flown[-1][2] > 9.0  # and gets there
+
+
+def test_a_late_tick_is_no_sample_of_the_estimates_error(tmp_path: Path) -> None:
+    """Seed 7 of the waypoints mission in default has a 150 ms ATTITUDE gap in a 33°/s
+    turn: the held yaw against the moving reference read 4.03° (over the 3° criterion)
+    where the true yaw error never passed 2.4°. A late tick has no new sample, so the
+    estimate's errors skip it; the truth's count every tick."""
+    report = fly_scenario(REPO / "missions/waypoints.yaml", "default", tmp_path, seed=7)
+    assert report["loop"]["late_ticks"] >= 5
+    estimate = report["axes"]["yaw"]["steady_max_abs"]
+    truth = report["axes_true"]["yaw"]["steady_max_abs"]
+    assert abs(estimate - truth) < 0.3, (estimate, truth)
+    assert report["passed"], report["criteria_missed"]
 
 
 def test_nominal_controller_flies_hover_but_keeps_the_height_offset(

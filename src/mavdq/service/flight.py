@@ -514,7 +514,13 @@ class Flight:
             recorder.observe_truth(true)
             recorder(tick)
             reference = tick.reference
-            if reference is not None and vehicle is not None:
+            if reference is None:
+                return
+            # A late tick has no new sample: the held one against this tick's reference
+            # is not a measurement of anything (the vehicle moved on since), so the
+            # estimate's errors skip it; flight.csv keeps its row, flagged late. The
+            # truth is measured on every tick: what the vehicle did during the gap counts.
+            if vehicle is not None and not tick.late:
                 errors.add(
                     tick.mission_t,
                     vehicle.position_ned,
@@ -522,15 +528,14 @@ class Flight:
                     vehicle.euler[2],
                     reference.yaw,
                 )
-                # The same ticks as ``errors``: both sets of figures cover the same samples.
-                if true is not None and true_errors is not None:
-                    true_errors.add(
-                        tick.mission_t,
-                        true.position_ned,
-                        reference.position,
-                        true.yaw,
-                        reference.yaw,
-                    )
+            if true is not None and true_errors is not None:
+                true_errors.add(
+                    tick.mission_t,
+                    true.position_ned,
+                    reference.position,
+                    true.yaw,
+                    reference.yaw,
+                )
 
         return record
 
