@@ -118,6 +118,9 @@ class Flight:
         self.errors = ErrorLog()
         self.true_errors: ErrorLog | None = ErrorLog() if plan.truth is not None else None
         """true position and yaw minus the same reference, tick by tick (None: no truth)"""
+        self.flown_to: float | None = None
+        """the mission time of the last tick that flew the reference (late ticks too, which
+        ``errors`` skips): how far the mission got"""
         self.compiled: CompiledMission | None = None
         self.loop: ControlLoop | None = None
         self.flown = False
@@ -516,6 +519,7 @@ class Flight:
             reference = tick.reference
             if reference is None:
                 return
+            self.flown_to = tick.mission_t
             # A late tick has no new sample: the held one against this tick's reference
             # is not a measurement of anything (the vehicle moved on since), so the
             # estimate's errors skip it; flight.csv keeps its row, flagged late. The
@@ -584,15 +588,15 @@ class Flight:
             axis_results(self.true_errors, compiled) if self.true_errors is not None else None
         )
         misses = judge(results, compiled)
-        t = self.errors.t
-        if not (t and t[-1] >= compiled.duration - 2 * controller.dt):
+        flown_to = self.flown_to
+        if flown_to is None or flown_to < compiled.duration - 2 * controller.dt:
             misses.append("mission not completed")
         report = build_report(
             mission=self.plan.mission.name,
             config=self.plan.config.name,
             autopilot=autopilot,
             passed=not misses and not self.failsafes,
-            duration_s=t[-1] if t else 0.0,
+            duration_s=flown_to if flown_to is not None else 0.0,
             results=results,
             true_results=true_results,
             loop_stats=loop_stats,
