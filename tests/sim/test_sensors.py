@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from mavdq.rotations import quat_from_euler
+from mavdq.rotations import quat_from_axis_angle_vector, quat_from_euler, quat_multiply
 from mavdq.sim.physics.params import Sensors
 from mavdq.sim.physics.sensors import SensorModel
 
@@ -38,12 +38,14 @@ def test_a_body_bias_turns_with_the_vehicle() -> None:
         assert math.isclose(roll, TILT, rel_tol=1e-6) and abs(pitch) < 1e-9
 
 
-def test_without_a_tilt_the_measurement_is_the_body_frame_model_alone() -> None:
-    """The NED step is skipped, not multiplied by one: scenarios without it measure
-    bit for bit as before it existed."""
+def test_without_a_tilt_the_attitude_is_the_body_frame_formula_exactly() -> None:
+    """``q ⊗ exp(bias + noise)`` to the last bit, with the draws the model takes: without
+    a tilt the NED step leaves the measurement as it was before the step existed."""
     noisy = Sensors(attitude_noise_rad=0.01, attitude_bias_rad=(0.002, -0.001, 0.003))
-    body = (1.0, 2.0, -5.0, 0.1, 0.0, 0.0, *quat_from_euler(0.1, -0.2, 0.7), 0.3, 0.0, 0.0)
-    a = SensorModel(noisy, np.random.default_rng(3)).measure_kinematics(body)
-    ned_zero = Sensors(**{**noisy.model_dump(), "attitude_tilt_ned_rad": (0.0, 0.0)})
-    b = SensorModel(ned_zero, np.random.default_rng(3)).measure_kinematics(body)
-    assert a == b
+    q = quat_from_euler(0.1, -0.2, 0.7)
+    body = (1.0, 2.0, -5.0, 0.1, 0.0, 0.0, *q, 0.3, 0.0, 0.0)
+    measured = SensorModel(noisy, np.random.default_rng(3)).measure_kinematics(body)[2]
+    n = np.random.default_rng(3).standard_normal((512, 12)).tolist()[0]  # the first draw
+    bias, sigma = noisy.attitude_bias_rad, noisy.attitude_noise_rad
+    rv = (bias[0] + sigma * n[6], bias[1] + sigma * n[7], bias[2] + sigma * n[8])
+    assert measured == quat_multiply(q, quat_from_axis_angle_vector(rv))
