@@ -26,6 +26,7 @@ from mavdq.errors import UserError
 from mavdq.link import MavlinkEndpoint, profile_for
 from mavdq.link.transport import Transport
 from mavdq.mission import load_mission
+from mavdq.mission.loader import mission_config_path
 from mavdq.preflight import CheckResult, load_preflight_settings, run_checks
 from mavdq.service.flight import FlightOutcome, FlightPlan
 from mavdq.service.lockstep import LockstepTransport, VirtualTimeEventLoop
@@ -194,6 +195,22 @@ def fly_lockstep(
         return Flown(fly(plan, link, ui), said=ui.said)
     except UserError as exc:
         return Flown(None, str(exc), ui.said)
+
+
+def mission_plan(mission: Path, log_dir: Path, config: Path | None = None) -> FlightPlan:
+    """``mavdq fly MISSION [--config CONFIG]`` on the built-in mock as the CLI plans it:
+    the mission's own config unless one is given, the flight's logs in ``log_dir``."""
+    loaded = load_mission(mission)
+    config = config or mission_config_path(mission, loaded)
+    return FlightPlan(
+        mission=loaded,
+        mission_path=str(mission),
+        config=load_controller_config(config),
+        config_path=str(config),
+        log_dir=log_dir,
+        arm_allowed=True,
+        builtin_mock=True,
+    )
 
 
 def fly_scenario(

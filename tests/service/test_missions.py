@@ -14,10 +14,7 @@ from typing import Any
 
 import pytest
 
-from lockstep_harness import fly_scenario
-from mavdq.config import load_controller_config
-from mavdq.mission import load_mission
-from mavdq.mission.loader import mission_config_path
+from lockstep_harness import fly_scenario, mission_plan
 from mavdq.service.flight import FlightPlan
 from mavdq.service.runner import LinkChoice, fly, write_report
 
@@ -31,17 +28,7 @@ HOVER = REPO / "missions/hover.yaml"
 
 
 def _plan(mission_path: Path, tmp_path: Path, config_path: Path | None = None) -> FlightPlan:
-    mission = load_mission(mission_path)
-    config_path = config_path or mission_config_path(mission_path, mission)
-    return FlightPlan(
-        mission=mission,
-        mission_path=str(mission_path),
-        config=load_controller_config(config_path),
-        config_path=str(config_path),
-        log_dir=tmp_path / mission.name,
-        arm_allowed=True,
-        builtin_mock=True,
-    )
+    return mission_plan(mission_path, tmp_path / mission_path.stem, config_path)
 
 
 def test_every_shipped_mission_is_here() -> None:

@@ -64,28 +64,14 @@ def test_a_log_that_cannot_be_written_in_flight_ends_the_log_not_the_flight(
     """flight.csv and flight.tlog on a full disk (/dev/full: every write is ENOSPC once
     the file object flushes): each failure is one failsafe line, the vehicle flies its
     mission and lands, and the report, on another disk, says why it did not pass."""
-    from mavdq.config import load_controller_config
-    from mavdq.mission import load_mission
-    from mavdq.mission.loader import mission_config_path
-    from mavdq.service.flight import FlightPlan
+    from lockstep_harness import mission_plan
     from mavdq.service.runner import LinkChoice, fly, write_report
 
-    hover = Path(__file__).resolve().parents[2] / "missions" / "hover.yaml"
-    mission = load_mission(hover)
-    config_path = mission_config_path(hover, mission)
     log_dir = tmp_path / "flight"
     log_dir.mkdir()
     for name in ("flight.csv", "flight.tlog"):
         (log_dir / name).symlink_to("/dev/full")
-    plan = FlightPlan(
-        mission=mission,
-        mission_path=str(hover),
-        config=load_controller_config(config_path),
-        config_path=str(config_path),
-        log_dir=log_dir,
-        arm_allowed=True,
-        builtin_mock=True,
-    )
+    plan = mission_plan(Path(__file__).resolve().parents[2] / "missions" / "hover.yaml", log_dir)
     lines: list[str] = []
 
     class Ui:
