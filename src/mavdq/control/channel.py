@@ -141,7 +141,7 @@ class ChannelController:
 
     def apply(self, u: float) -> None:
         """The second half: the compensator advances on ``u``, the input that was applied
-        after :meth:`command` (its own ``u``, or less where the output stage cut it, which
+        after :meth:`command` (its own ``u``, or what the output stage left of it, which
         then counts as saturated)."""
         e1, commanded, u_nominal, u_robust, u_ff, saturated = self._pending
         if not self.frozen:
