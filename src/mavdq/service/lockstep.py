@@ -28,6 +28,9 @@ _Ts = TypeVarTuple("_Ts")
 
 IDLE_ADVANCE_S = 0.05
 """With nothing scheduled, run the simulation this far ahead before looking again."""
+MAX_BATCH = 64
+"""Packets one ``select`` delivers at most before the loop looks at its real file
+descriptors again (a signal's wake-up, the self-pipe)."""
 
 
 class LockstepTransport:
@@ -67,6 +70,9 @@ class _SimulatingSelector(selectors.BaseSelector):
         self._transport = transport
         self._real = selectors.DefaultSelector()
         self._pace = pace
+        self.loop: asyncio.BaseEventLoop | None = None
+        """the loop this selector serves (set by it): read to batch deliveries"""
+        self.batch = 1 if pace else MAX_BATCH
         self._wall0 = time.monotonic()
         self._virtual0 = transport.mock.now
         self.in_flight = 0
@@ -97,7 +103,50 @@ class _SimulatingSelector(selectors.BaseSelector):
                 time.sleep(lag)
         if item is not None:
             self._transport.deliver(item[1])
+            if self.batch > 1:
+                self._deliver_while_idle()
         return []
+
+    def _deliver_while_idle(self) -> None:
+        """Deliver the next packets here, as long as the loop would do nothing between
+        them but come back to ``select`` with the timeout computed below.
+
+        One iteration of asyncio's loop per packet costs more than decoding the packet
+        (10 000 per hover). The flight is the same bit for bit: a packet is delivered here
+        only when no callback is ready, the loop is not stopping and no timer falls due
+        before ``now`` (what ``BaseEventLoop._run_once`` would run after this select), and
+        the deadline is the one ``_run_once`` would compute, from its earliest timer that
+        is not cancelled (tests/service/test_lockstep_batch.py flies both ways).
+        """
+        loop = self.loop
+        if loop is None:
+            return
+        mock = self._transport.mock
+        resolution = loop._clock_resolution
+        for _ in range(self.batch - 1):
+            if loop._ready or loop._stopping:  # type: ignore[attr-defined]
+                return
+            scheduled: list[asyncio.TimerHandle] = loop._scheduled  # type: ignore[attr-defined]
+            now = mock.now
+            if scheduled:
+                head = scheduled[0]
+                when = (
+                    head.when()
+                    if not head.cancelled()
+                    else min((h.when() for h in scheduled if not h.cancelled()), default=None)
+                )
+            else:
+                when = None
+            if when is None:
+                horizon = IDLE_ADVANCE_S
+            else:
+                if when < now + resolution:
+                    return
+                horizon = min(max(0, when - now), asyncio.base_events.MAXIMUM_SELECT_TIMEOUT)
+            item = mock.next_packet(now + horizon)
+            if item is None:
+                return
+            self._transport.deliver(item[1])
 
     def close(self) -> None:
         self._real.close()
@@ -110,6 +159,7 @@ class VirtualTimeEventLoop(asyncio.SelectorEventLoop):
         self.lockstep_transport = transport
         self._simulating = _SimulatingSelector(transport, pace)
         super().__init__(selector=self._simulating)
+        self._simulating.loop = self
 
     def time(self) -> float:
         return self.lockstep_transport.mock.now
