@@ -2,14 +2,24 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 from pymavlink.dialects.v20 import all as mavlink
 
 from mavdq.link import MavlinkCodec, SigningKey
+from mavdq.link.codec import _crc_mcrf4xx_binascii, crc_mcrf4xx
 
 
 def heartbeat() -> mavlink.MAVLink_heartbeat_message:
     return mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3)
+
+
+@pytest.mark.parametrize("length", [0, 1, 7, 40, 255])
+def test_crc_matches_pymavlink_x25(length: int) -> None:
+    data = os.urandom(length)
+    assert crc_mcrf4xx(data) == mavlink._x25crc_slow(data).crc
+    assert _crc_mcrf4xx_binascii(data) == mavlink._x25crc_slow(data).crc  # the fallback
 
 
 def test_sequence_advances_per_encoded_packet_and_wraps() -> None:

@@ -2,28 +2,14 @@
 
 from __future__ import annotations
 
-import os
 from typing import Any
 
 import pytest
 from pymavlink.dialects.v20 import all as mavlink
 
 from mavdq.sim.autopilot import build_autopilot, telemetry
-from mavdq.sim.autopilot.codec import (
-    AutopilotCodec,
-    FramePlan,
-    SigningSetup,
-    _crc_mcrf4xx_binascii,
-    crc_mcrf4xx,
-)
+from mavdq.sim.autopilot.codec import AutopilotCodec, FramePlan, SigningSetup
 from mavdq.sim.autopilot.streams import STREAMABLE
-
-
-@pytest.mark.parametrize("length", [0, 1, 7, 40, 255])
-def test_crc_matches_pymavlink_x25(length: int) -> None:
-    data = os.urandom(length)
-    assert crc_mcrf4xx(data) == mavlink._x25crc_slow(data).crc
-    assert _crc_mcrf4xx_binascii(data) == mavlink._x25crc_slow(data).crc  # the fallback
 
 
 def _reference_pack(msg: Any, seq: int) -> bytes:

@@ -17,7 +17,9 @@ bad CRCs, unknown ids, and everything once signing is on go through pymavlink.
 
 from __future__ import annotations
 
+import binascii
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -33,6 +35,7 @@ __all__ = [
     "GCS_SYSTEM_ID",
     "MavlinkCodec",
     "SigningKey",
+    "crc_mcrf4xx",
     "mavlink",
     "parse_stream",
 ]
@@ -44,6 +47,28 @@ _HEADER_V2 = struct.Struct("<BBBBBBBHB")
 _CRC = struct.Struct("<H")
 _V2_FRAMING = 12
 """a MAVLink 2 frame's header (10 bytes) and CRC (2) around its payload"""
+
+_REVERSED_BITS = bytes(int(f"{i:08b}"[::-1], 2) for i in range(256))
+
+
+def _crc_mcrf4xx_binascii(data: bytes) -> int:
+    """CRC-16/MCRF4XX (MAVLink's X.25 CRC) at C speed from the standard library.
+
+    MCRF4XX is CRC-CCITT with reflected input and output; ``binascii.crc_hqx`` is the
+    unreflected one, so reflect every byte going in and the 16-bit result coming out.
+    """
+    crc = binascii.crc_hqx(bytes(data).translate(_REVERSED_BITS), 0xFFFF)
+    return (_REVERSED_BITS[crc & 0xFF] << 8) | _REVERSED_BITS[crc >> 8]
+
+
+_fastcrc_mcrf4xx: Callable[[bytes], int] | None
+try:  # pymavlink (>= 2.4.4x) depends on fastcrc and uses the same function
+    from fastcrc.crc16 import mcrf4xx as _fastcrc_mcrf4xx
+except ImportError:  # pragma: no cover - older pymavlink without fastcrc
+    _fastcrc_mcrf4xx = None
+
+crc_mcrf4xx: Callable[[bytes], int] = _fastcrc_mcrf4xx or _crc_mcrf4xx_binascii
+"""CRC-16/MCRF4XX of a bytes-like object: fastcrc's (3x cheaper) when installed."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -160,7 +185,7 @@ def _decode_hot(mav: mavlink.MAVLink, data: bytes) -> Message | None:
         return None
     cls = layout.cls
     crc = data[-2] | data[-1] << 8
-    if mavlink.x25crc(bytes(data[1:-2]) + layout.crc_extra).crc != crc:
+    if crc_mcrf4xx(data[1:-2] + layout.crc_extra) != crc:
         return None
     _, mlen, incompat, compat, seq, system, component, id_low, id_high = _HEADER_V2.unpack_from(
         data
@@ -224,7 +249,7 @@ def _pack_rate_target(mav: mavlink.MAVLink, msg: Any) -> bytes:
         )
         + payload
     )
-    crc: int = mavlink.x25crc(framed[1:] + _RATE_TARGET_CRC_EXTRA).crc
+    crc = crc_mcrf4xx(framed[1:] + _RATE_TARGET_CRC_EXTRA)
     data = framed + _CRC.pack(crc)
     msg._payload = payload
     msg._header = mavlink.MAVLink_header(msg_id, 0, 0, len(payload), seq, system, component)

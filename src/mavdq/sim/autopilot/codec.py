@@ -15,7 +15,6 @@ through pymavlink's parser. With signing on, pymavlink does all.
 
 from __future__ import annotations
 
-import binascii
 import operator
 import struct
 from collections.abc import Callable, Sequence
@@ -24,7 +23,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 
 from pymavlink.dialects.v20 import all as mavlink
 
-from mavdq.link.codec import parse_stream
+from mavdq.link.codec import crc_mcrf4xx, parse_stream
 
 if TYPE_CHECKING:
     from mavdq.link.endpoint import Message
@@ -36,27 +35,6 @@ AUTOPILOT_COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1
 _MAGIC_V2 = 0xFD
 _HEADER = struct.Struct("<BBBBBBBHB")
 _CRC = struct.Struct("<H")
-_REVERSED_BITS = bytes(int(f"{i:08b}"[::-1], 2) for i in range(256))
-
-
-def _crc_mcrf4xx_binascii(data: bytes) -> int:
-    """CRC-16/MCRF4XX (MAVLink's X.25 CRC) at C speed from the standard library.
-
-    MCRF4XX is CRC-CCITT with reflected input and output; ``binascii.crc_hqx`` is the
-    unreflected one, so reflect every byte going in and the 16-bit result coming out.
-    """
-    crc = binascii.crc_hqx(bytes(data).translate(_REVERSED_BITS), 0xFFFF)
-    return (_REVERSED_BITS[crc & 0xFF] << 8) | _REVERSED_BITS[crc >> 8]
-
-
-_fastcrc_mcrf4xx: Callable[[bytes], int] | None
-try:  # pymavlink (>= 2.4.4x) depends on fastcrc and uses the same function
-    from fastcrc.crc16 import mcrf4xx as _fastcrc_mcrf4xx
-except ImportError:  # pragma: no cover - older pymavlink without fastcrc
-    _fastcrc_mcrf4xx = None
-
-crc_mcrf4xx: Callable[[bytes], int] = _fastcrc_mcrf4xx or _crc_mcrf4xx_binascii
-"""CRC-16/MCRF4XX of a bytes-like object: fastcrc's (3x cheaper) when installed."""
 
 
 @dataclass(frozen=True, slots=True)
