@@ -136,10 +136,10 @@ def _free_response(
     t = 0.0
     for h, count in segments:
         phi = expm(A * h)
-        powers = [phi]
-        for _ in range(block - 1):
-            powers.append(powers[-1] @ phi)
-        stack = np.stack(powers)  # Φ^1..Φ^block
+        stack = phi[None]  # Φ^1..Φ^k, doubled (one batched product each) until k = block
+        while stack.shape[0] < block:
+            stack = np.concatenate([stack, stack @ stack[-1]])
+        stack = stack[:block]
         remaining = count
         while remaining > 0:
             m = min(block, remaining)

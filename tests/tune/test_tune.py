@@ -277,6 +277,39 @@ def test_the_noise_gain_is_the_closed_loops_peak_from_e1_noise_to_u(
     assert design.noise_gain(model, K, 4.0, 1.5) > design.noise_gain(model, K, 4.0)
 
 
+def _dense_peak(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: float, omegas: np.ndarray) -> float:
+    """``max |C (jωI - A)⁻¹ B + D|`` over ``omegas``, by brute force (2×2 ``A``)."""
+    (a, b), (c, d) = A
+    s = 1j * omegas
+    det = (s - a) * (s - d) - b * c
+    x0 = ((s - d) * B[0, 0] + b * B[1, 0]) / det
+    x1 = (c * B[0, 0] + (s - a) * B[1, 0]) / det
+    return float(np.abs(C[0, 0] * x0 + C[0, 1] * x1 + D).max())
+
+
+@pytest.mark.parametrize("zeta", [0.005, 0.05, 0.3])
+def test_the_peak_gain_finds_a_sharp_resonance_and_a_repeated_pole(zeta: float) -> None:
+    """``ω_n² / (s² + 2ζω_n s + ω_n²)`` peaks at ``1 / (2ζ√(1-ζ²))``, however narrow its
+    peak (ζ = 0.005: 1 % wide, a few samples of the grid), and the resonance survives in
+    series with a triple pole at -f (a defective matrix, as the compensator's filter
+    makes one) and a feed-through beside it."""
+    wn = 7.0
+    A = np.array([[0.0, 1.0], [-(wn**2), -2.0 * zeta * wn]])
+    B = np.array([[0.0], [wn**2]])
+    C = np.array([[1.0, 0.0]])
+    peak = 1.0 / (2.0 * zeta * math.sqrt(1.0 - zeta**2))
+    assert design.peak_gain(A, B, C, 0.0) == pytest.approx(peak, rel=1e-6)
+    f = 300.0  # far above wn: the filter barely touches the resonance
+    filt = np.array([[-f, f, 0.0], [0.0, -f, f], [0.0, 0.0, -f]])
+    series = np.block([[A, np.zeros((2, 3))], [np.array([[0.0, 0.0], [0.0, 0.0], [f, 0.0]]), filt]])
+    out = np.array([[0.0, 0.0, 1.0, 0.0, 0.0]])
+    cascade = design.peak_gain(series, np.vstack([B, np.zeros((3, 1))]), out, 0.0)
+    assert cascade == pytest.approx(peak, rel=1e-3)
+    brute = _dense_peak(A, B, C, 2.0 * peak, np.geomspace(0.1, 100.0, 400_000))
+    assert design.peak_gain(A, B, C, 2.0 * peak) == pytest.approx(brute, rel=1e-6)
+    assert design.peak_gain(-A, B, C, 0.0) == math.inf  # poles in the right half-plane
+
+
 def test_a_noise_budget_caps_f_below_the_delay_rules_choice(x650: ControllerConfig) -> None:
     model = channel_models(x650)["x"]
     K = np.asarray(x650.channels.x.K)

@@ -261,6 +261,22 @@ def lqr(model: ChannelModel, q: Sequence[float], r: float) -> np.ndarray:
 # ----------------------------------------------------------------- noise gain
 
 
+PEAK_CANDIDATES = 3
+"""local maxima of the rough grid that :func:`peak_gain` evaluates exactly"""
+
+
+def _polynomial_magnitude(
+    A: np.ndarray, B: np.ndarray, C: np.ndarray, D: float, omegas: np.ndarray
+) -> np.ndarray:
+    """``|C (jωI - A)⁻¹ B + D|`` from ``det(sI - A)`` and ``det(sI - A + BC) - det(sI - A)
+    = C adj(sI - A) B``: cheap on a grid, and only as accurate as the polynomials."""
+    den = np.poly(A)
+    num = np.poly(A - B @ C) - den
+    s = 1j * omegas
+    result: np.ndarray = np.abs(np.polyval(num, s) / np.polyval(den, s) + D)
+    return result
+
+
 def peak_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: float) -> float:
     """``sup_ω |C (jωI - A)⁻¹ B + D|`` of a stable SISO system (inf if it is not stable):
     a log grid over the poles' decades, refined about its largest sample."""
@@ -279,9 +295,16 @@ def peak_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: float) -> float:
         return result
 
     log_w = np.linspace(math.log10(low), math.log10(high), 2000)
-    samples = magnitude(10.0**log_w)
-    k = int(np.argmax(samples))
-    best = float(samples[k])
+    # The grid is read off the transfer function's polynomials (2000 solves cost ten
+    # times more); its few highest local maxima are then taken again exactly, and the
+    # largest of them is where the search is refined.
+    rough = _polynomial_magnitude(A, B, C, D, 10.0**log_w)
+    padded = np.concatenate(([-np.inf], rough, [-np.inf]))
+    peaks = np.flatnonzero((rough >= padded[:-2]) & (rough >= padded[2:]))
+    candidates = peaks[np.argsort(rough[peaks])[-PEAK_CANDIDATES:]]
+    exact = magnitude(10.0 ** log_w[candidates])
+    k = int(candidates[int(np.argmax(exact))])
+    best = float(exact.max())
     if 0 < k < log_w.size - 1:
         refined = minimize_scalar(
             lambda lw: -float(magnitude(np.array([10.0**lw]))[0]),
