@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import resource
 import statistics
 import subprocess
@@ -32,6 +33,12 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+
+from mavdq.cli import SINGLE_THREAD_BLAS
+
+# as `mavdq compare` runs its workers (before numpy loads)
+for _name, _value in SINGLE_THREAD_BLAS.items():
+    os.environ.setdefault(_name, _value)
 
 from mavdq.campaign.plan import CampaignPlan, MissionInput
 from mavdq.campaign.pool import default_workers, run_local

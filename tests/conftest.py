@@ -3,8 +3,16 @@ hypothesis budget of the property and fuzz tests; the ``realtime`` marker."""
 
 from __future__ import annotations
 
-import copy
 import os
+
+from mavdq.cli import SINGLE_THREAD_BLAS
+
+# numpy's BLAS threads as `mavdq` runs them, set before anything below loads numpy: in
+# this process, in every worker and in every subprocess a test starts.
+for _name, _value in SINGLE_THREAD_BLAS.items():
+    os.environ.setdefault(_name, _value)
+
+import copy
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any

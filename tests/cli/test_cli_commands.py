@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import errno
 import io
+import os
 import subprocess
 import sys
 from importlib.metadata import version
@@ -64,6 +65,19 @@ def test_version_prints_the_installed_version(capsys: pytest.CaptureFixture[str]
         main(["--version"])
     assert exit_.value.code == 0
     assert capsys.readouterr().out == f"mavdq {version('mavdq')}\n"
+
+
+@pytest.mark.parametrize("given", [None, "4"])
+def test_a_command_runs_numpys_blas_on_one_thread_unless_told_otherwise(
+    monkeypatch: pytest.MonkeyPatch, given: str | None
+) -> None:
+    if given is None:
+        monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    else:
+        monkeypatch.setenv("OPENBLAS_NUM_THREADS", given)
+    with pytest.raises(SystemExit):
+        main(["--version"])
+    assert os.environ["OPENBLAS_NUM_THREADS"] == (given or "1")
 
 
 def test_fly_and_preflight_share_the_link_options() -> None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 from collections.abc import Sequence
 from typing import Any, NoReturn
 
@@ -53,6 +54,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+SINGLE_THREAD_BLAS = {"OPENBLAS_NUM_THREADS": "1"}
+"""Set before numpy loads, unless the user set them: every matrix mavdq multiplies is a
+channel's or a loop's (at most about 20×20), where OpenBLAS's worker threads cost more
+than they give. They spin after each call: a lockstep ``mavdq fly hover`` took 2.2 CPU-s
+with them and 1.8 without, ``mavdq tune`` 4.7 and 3.0, and a campaign's worker
+processes would share every core with them."""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    for name, value in SINGLE_THREAD_BLAS.items():
+        os.environ.setdefault(name, value)  # a command's handler imports numpy, not this
     args = build_parser().parse_args(argv)
     return run_handler(args.handler, args)
