@@ -288,12 +288,24 @@ def test_a_non_finite_input_is_refused_and_changes_nothing(
     assert controller.status().channels == twin.status().channels
 
 
-@pytest.mark.parametrize(
-    ("config_name", "seconds", "learn_s"),
-    [("x650.yaml", 8.0, 4.0), ("paper-table1-kz-redesigned.yaml", 8.0, 30.0)],
-)
+def _far_step_cases() -> list[object]:
+    """x650 on every plant; paper-table1's torque-level loop (30 s to learn a weight) on the
+    heavy and light plants only in the whole run (``slow``): x650's pin those bounds."""
+    cases = []
+    for config_name, seconds, learn_s in (
+        ("x650.yaml", 8.0, 4.0),
+        ("paper-table1-kz-redesigned.yaml", 8.0, 30.0),
+    ):
+        for heavier, name in ((1.0, "as-configured"), (1.2, "heavy"), (0.85, "light")):
+            slow = heavier != 1.0 and config_name != "x650.yaml"
+            marks = [pytest.mark.slow] if slow else []
+            case = (config_name, seconds, learn_s, heavier)
+            cases.append(pytest.param(*case, marks=marks, id=f"{name}-{config_name}"))
+    return cases
+
+
+@pytest.mark.parametrize(("config_name", "seconds", "learn_s", "heavier"), _far_step_cases())
 @pytest.mark.parametrize("direction", [1.0, -1.0])
-@pytest.mark.parametrize("heavier", [1.0, 1.2, 0.85], ids=["as-configured", "heavy", "light"])
 def test_a_far_height_step_climbs_and_descends_within_the_speed_limits(
     config_name: str, seconds: float, learn_s: float, direction: float, heavier: float
 ) -> None:
