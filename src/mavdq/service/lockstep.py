@@ -28,6 +28,8 @@ _Ts = TypeVarTuple("_Ts")
 
 IDLE_ADVANCE_S = 0.05
 """With nothing scheduled, run the simulation this far ahead before looking again."""
+_MAXIMUM_SELECT_TIMEOUT: float = asyncio.base_events.MAXIMUM_SELECT_TIMEOUT  # type: ignore[attr-defined]
+"""the cap ``BaseEventLoop._run_once`` puts on a select's timeout (24 h)"""
 MAX_BATCH = 64
 """Packets one ``select`` delivers at most before the loop looks at its real file
 descriptors again (a signal's wake-up, the self-pipe)."""
@@ -116,13 +118,13 @@ class _SimulatingSelector(selectors.BaseSelector):
         only when no callback is ready, the loop is not stopping and no timer falls due
         before ``now`` (what ``BaseEventLoop._run_once`` would run after this select), and
         the deadline is the one ``_run_once`` would compute, from its earliest timer that
-        is not cancelled (tests/service/test_lockstep_batch.py flies both ways).
+        is not cancelled (tests/service/test_lockstep.py flies both ways).
         """
         loop = self.loop
         if loop is None:
             return
         mock = self._transport.mock
-        resolution = loop._clock_resolution
+        resolution: float = loop._clock_resolution  # type: ignore[attr-defined]
         for _ in range(self.batch - 1):
             if loop._ready or loop._stopping:  # type: ignore[attr-defined]
                 return
@@ -142,7 +144,7 @@ class _SimulatingSelector(selectors.BaseSelector):
             else:
                 if when < now + resolution:
                     return
-                horizon = min(max(0, when - now), asyncio.base_events.MAXIMUM_SELECT_TIMEOUT)
+                horizon = min(max(0, when - now), _MAXIMUM_SELECT_TIMEOUT)
             item = mock.next_packet(now + horizon)
             if item is None:
                 return
