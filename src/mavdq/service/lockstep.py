@@ -113,10 +113,11 @@ class _SimulatingSelector(selectors.BaseSelector):
         """Deliver the next packets here, as long as the loop would do nothing between
         them but come back to ``select`` with the timeout computed below.
 
-        One iteration of asyncio's loop per packet costs more than decoding the packet
-        (10 000 per hover). The flight is the same bit for bit: a packet is delivered here
-        only when no callback is ready, the loop is not stopping and no timer falls due
-        before ``now`` (what ``BaseEventLoop._run_once`` would run after this select), and
+        One iteration of asyncio's loop per packet (10 000 per hover) was 2-4 % of a
+        lockstep flight's CPU. The flight is the same bit for bit: a packet is delivered here
+        only when no callback is ready, the loop is not stopping, no file I/O is in flight
+        (``select`` then waits for it on the wall clock, see the class) and no timer falls
+        due before ``now`` (what ``BaseEventLoop._run_once`` would run after this select), and
         the deadline is the one ``_run_once`` would compute, from its earliest timer that
         is not cancelled (tests/service/test_lockstep.py flies both ways).
         """
@@ -126,7 +127,7 @@ class _SimulatingSelector(selectors.BaseSelector):
         mock = self._transport.mock
         resolution: float = loop._clock_resolution  # type: ignore[attr-defined]
         for _ in range(self.batch - 1):
-            if loop._ready or loop._stopping:  # type: ignore[attr-defined]
+            if loop._ready or loop._stopping or self.in_flight:  # type: ignore[attr-defined]
                 return
             scheduled: list[asyncio.TimerHandle] = loop._scheduled  # type: ignore[attr-defined]
             now = mock.now
