@@ -3,7 +3,9 @@
 
 from __future__ import annotations
 
+from collections import Counter
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -22,16 +24,15 @@ class _Quiet:
         pass
 
 
-def _flown(tmp_path: Path, name: str, scenario: str) -> tuple[bytes, bytes, int]:
-    """The circle's flight.csv and tlog packets, and how many packets a ``select``
-    delivered after its first."""
-    _batched[0] = 0
+def _flown(tmp_path: Path, name: str, scenario: str, counts: Counter[str]) -> tuple[bytes, bytes]:
+    """The circle's flight.csv and tlog packets."""
     mission = write_mission(tmp_path / "missions", SHORT_CIRCLE)
     plan = mission_plan(mission, tmp_path / name)
+    counts.clear()
     outcome = fly(plan, LinkChoice(url=None, mock_scenario=scenario, mock_seed=4), _Quiet())
     assert outcome.report["passed"], outcome.report["criteria_missed"]
     tlog = (outcome.log_dir / "flight.tlog").read_bytes()
-    return (outcome.log_dir / "flight.csv").read_bytes(), _without_stamps(tlog), _batched[0]
+    return (outcome.log_dir / "flight.csv").read_bytes(), _without_stamps(tlog)
 
 
 def _without_stamps(tlog: bytes) -> bytes:
@@ -47,37 +48,34 @@ def _without_stamps(tlog: bytes) -> bytes:
     return b"".join(packets[: last + 1])
 
 
-_batched = [0]
-
-
 @pytest.fixture
-def counting(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Count the packets the selector delivers after the first of a ``select``."""
-    deliver = lockstep.LockstepTransport.deliver
+def counts(monkeypatch: pytest.MonkeyPatch) -> Counter[str]:
+    """How many times the loop called ``select``, and how many packets were delivered."""
+    counted: Counter[str] = Counter()
+    select, deliver = lockstep._SimulatingSelector.select, lockstep.LockstepTransport.deliver
 
-    def counted(self: lockstep.LockstepTransport, data: bytes) -> None:
-        _batched[0] += 1
+    def counting_select(self: lockstep._SimulatingSelector, timeout: float | None = None) -> Any:
+        counted["selects"] += 1
+        return select(self, timeout)
+
+    def counting_deliver(self: lockstep.LockstepTransport, data: bytes) -> None:
+        counted["packets"] += 1
         deliver(self, data)
 
-    batch = lockstep._SimulatingSelector._deliver_while_idle
-
-    def while_idle(self: lockstep._SimulatingSelector) -> None:
-        monkeypatch.setattr(lockstep.LockstepTransport, "deliver", counted)
-        try:
-            batch(self)
-        finally:
-            monkeypatch.setattr(lockstep.LockstepTransport, "deliver", deliver)
-
-    monkeypatch.setattr(lockstep._SimulatingSelector, "_deliver_while_idle", while_idle)
+    monkeypatch.setattr(lockstep._SimulatingSelector, "select", counting_select)
+    monkeypatch.setattr(lockstep.LockstepTransport, "deliver", counting_deliver)
+    return counted
 
 
 @pytest.mark.parametrize("scenario", ["default", "turbulence"])
 def test_a_batch_of_packets_per_select_flies_the_same_flight(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, counting: None, scenario: str
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, counts: Counter[str], scenario: str
 ) -> None:
-    batched_csv, batched_tlog, batched = _flown(tmp_path, "batched", scenario)
+    batched_csv, batched_tlog = _flown(tmp_path, "batched", scenario, counts)
+    batched = dict(counts)
     monkeypatch.setattr(lockstep, "MAX_BATCH", 1)
-    single_csv, single_tlog, single = _flown(tmp_path, "single", scenario)
-    assert single == 0 and batched > 1000  # most packets came in batches
+    single_csv, single_tlog = _flown(tmp_path, "single", scenario, counts)
+    assert counts["selects"] >= counts["packets"]  # one packet per select at most
+    assert batched["selects"] < batched["packets"] / 4  # most of them came in batches
     assert batched_csv == single_csv
     assert batched_tlog == single_tlog

@@ -295,10 +295,12 @@ def peak_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: float) -> float:
         return result
 
     log_w = np.linspace(math.log10(low), math.log10(high), 2000)
-    # The grid is read off the transfer function's polynomials (2000 solves cost ten
-    # times more); its few highest local maxima are then taken again exactly, and the
-    # largest of them is where the search is refined.
+    # The grid is read off the transfer function's polynomials (2000 solves made the
+    # whole search seven times slower); its few highest local maxima are then taken again
+    # exactly, and the largest of them is where the search is refined.
     rough = _polynomial_magnitude(A, B, C, D, 10.0**log_w)
+    if not np.all(np.isfinite(rough)):  # the polynomials overflowed: the exact grid
+        rough = magnitude(10.0**log_w)
     padded = np.concatenate(([-np.inf], rough, [-np.inf]))
     peaks = np.flatnonzero((rough >= padded[:-2]) & (rough >= padded[2:]))
     candidates = peaks[np.argsort(rough[peaks])[-PEAK_CANDIDATES:]]
