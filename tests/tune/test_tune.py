@@ -308,6 +308,11 @@ def test_the_peak_gain_finds_a_sharp_resonance_and_a_repeated_pole(zeta: float) 
     brute = _dense_peak(A, B, C, 2.0 * peak, np.geomspace(0.1, 100.0, 400_000))
     assert design.peak_gain(A, B, C, 2.0 * peak) == pytest.approx(brute, rel=1e-6)
     assert design.peak_gain(-A, B, C, 0.0) == math.inf  # poles in the right half-plane
+    # The same cascade 1e70 times faster has the same peak, though its characteristic
+    # polynomial's coefficients (up to 1e350) overflow: the exact grid takes over.
+    fast = 1e70
+    scaled = design.peak_gain(series * fast, np.vstack([B, np.zeros((3, 1))]) * fast, out, 0.0)
+    assert scaled == pytest.approx(cascade, rel=1e-6)
 
 
 def test_a_noise_budget_caps_f_below_the_delay_rules_choice(x650: ControllerConfig) -> None:

@@ -270,10 +270,11 @@ def _polynomial_magnitude(
 ) -> np.ndarray:
     """``|C (jωI - A)⁻¹ B + D|`` from ``det(sI - A)`` and ``det(sI - A + BC) - det(sI - A)
     = C adj(sI - A) B``: cheap on a grid, and only as accurate as the polynomials."""
-    den = np.poly(A)
-    num = np.poly(A - B @ C) - den
-    s = 1j * omegas
-    result: np.ndarray = np.abs(np.polyval(num, s) / np.polyval(den, s) + D)
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow: the caller checks
+        den = np.poly(A)
+        num = np.poly(A - B @ C) - den
+        s = 1j * omegas
+        result: np.ndarray = np.abs(np.polyval(num, s) / np.polyval(den, s) + D)
     return result
 
 
