@@ -290,9 +290,9 @@ def _dense_peak(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: float, omegas: n
 @pytest.mark.parametrize("zeta", [0.005, 0.05, 0.3])
 def test_the_peak_gain_finds_a_sharp_resonance_and_a_repeated_pole(zeta: float) -> None:
     """``ω_n² / (s² + 2ζω_n s + ω_n²)`` peaks at ``1 / (2ζ√(1-ζ²))``, however narrow its
-    peak (ζ = 0.005: 1 % wide, a few samples of the grid), and the resonance survives in
-    series with a triple pole at -f (a defective matrix, as the compensator's filter
-    makes one) and a feed-through beside it."""
+    peak (ζ = 0.005: 1 % wide, a sample or two of the grid); the peak is found in series
+    with a triple pole at -f (a defective matrix, as the compensator's filter makes one),
+    with a feed-through added, and 1e70 times faster."""
     wn = 7.0
     A = np.array([[0.0, 1.0], [-(wn**2), -2.0 * zeta * wn]])
     B = np.array([[0.0], [wn**2]])
