@@ -27,18 +27,28 @@ def _reference(order: int) -> np.ndarray:
 
 
 def _integrate(A: np.ndarray, B: np.ndarray, x0: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """RK4 on x' = A x + B u(t) with u sampled on T (midpoints by interpolation)."""
-    xs = np.empty((T.size, x0.size))
-    xs[0] = x0
-    x = x0.copy()
-    for k in range(T.size - 1):
-        um = 0.5 * (u[k] + u[k + 1])
-        k1 = A @ x + B * u[k]
+    """RK4 on x' = A x + B u(t) with u sampled on T (midpoints by interpolation).
+
+    On a linear system one RK4 step is an affine map of (x, u_k, u_mid, u_k+1): its
+    matrices are taken once from the step itself, so the loop is one product per step."""
+
+    def rk4(x: np.ndarray, u0: float, um: float, u1: float) -> np.ndarray:
+        k1 = A @ x + B * u0
         k2 = A @ (x + 0.5 * DT * k1) + B * um
         k3 = A @ (x + 0.5 * DT * k2) + B * um
-        k4 = A @ (x + DT * k3) + B * u[k + 1]
-        x = x + DT / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-        xs[k + 1] = x
+        k4 = A @ (x + DT * k3) + B * u1
+        out: np.ndarray = x + DT / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return out
+
+    n = x0.size
+    M = np.column_stack([rk4(col, 0.0, 0.0, 0.0) for col in np.eye(n)])
+    n0, nm, n1 = (rk4(np.zeros(n), *one) for one in np.eye(3))
+    um = 0.5 * (u[:-1] + u[1:])
+    forcing = np.outer(u[:-1], n0) + np.outer(um, nm) + np.outer(u[1:], n1)
+    xs = np.empty((T.size, n))
+    xs[0] = x0
+    for k in range(T.size - 1):
+        xs[k + 1] = M @ xs[k] + forcing[k]
     return xs
 
 
