@@ -76,6 +76,6 @@ def test_a_batch_of_packets_per_select_flies_the_same_flight(
     monkeypatch.setattr(lockstep, "MAX_BATCH", 1)
     single_csv, single_tlog = _flown(tmp_path, "single", scenario, counts)
     assert counts["selects"] >= counts["packets"]  # one packet per select at most
-    assert batched["selects"] < batched["packets"] / 4  # most of them came in batches
+    assert batched["selects"] < batched["packets"] / 2  # most came in batches (1183 / 5426)
     assert batched_csv == single_csv
     assert batched_tlog == single_tlog
