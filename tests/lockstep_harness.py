@@ -14,7 +14,7 @@ import asyncio
 import contextlib
 import logging
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -165,38 +165,6 @@ class Flown:
         return self.outcome is not None and bool(self.outcome.report["passed"])
 
 
-def fly_lockstep(
-    mission: Path,
-    loss: float,
-    seed: int,
-    log_dir: Path,
-    *,
-    set_params: bool = False,
-    param_sets: tuple[tuple[str, float], ...] = (),
-) -> Flown:
-    """``mavdq fly MISSION`` on the PX4 mock over a lossy link; a refusal is returned.
-    ``param_sets`` is ``--set-param``."""
-    plan = FlightPlan(
-        mission=load_mission(mission),
-        mission_path=str(mission),
-        config=load_controller_config(X650),
-        config_path=str(X650),
-        log_dir=log_dir,
-        arm_allowed=True,
-        builtin_mock=True,
-        set_params=set_params,
-        param_sets=param_sets,
-    )
-    ui = _Quiet()
-    link = LinkChoice(
-        url=None, mock_seed=seed, mock_link=lambda inner: FaultyLink(inner, faulty(loss, seed))
-    )
-    try:
-        return Flown(fly(plan, link, ui), said=ui.said)
-    except UserError as exc:
-        return Flown(None, str(exc), ui.said)
-
-
 def mission_plan(mission: Path, log_dir: Path, config: Path | None = None) -> FlightPlan:
     """``mavdq fly MISSION [--config CONFIG]`` on the built-in mock as the CLI plans it:
     the mission's own config unless one is given, the flight's logs in ``log_dir``."""
@@ -213,6 +181,30 @@ def mission_plan(mission: Path, log_dir: Path, config: Path | None = None) -> Fl
     )
 
 
+def fly_lockstep(
+    mission: Path,
+    loss: float,
+    seed: int,
+    log_dir: Path,
+    *,
+    set_params: bool = False,
+    param_sets: tuple[tuple[str, float], ...] = (),
+) -> Flown:
+    """``mavdq fly MISSION`` on the PX4 mock over a lossy link; a refusal is returned.
+    ``param_sets`` is ``--set-param``."""
+    plan = replace(
+        mission_plan(mission, log_dir, X650), set_params=set_params, param_sets=param_sets
+    )
+    ui = _Quiet()
+    link = LinkChoice(
+        url=None, mock_seed=seed, mock_link=lambda inner: FaultyLink(inner, faulty(loss, seed))
+    )
+    try:
+        return Flown(fly(plan, link, ui), said=ui.said)
+    except UserError as exc:
+        return Flown(None, str(exc), ui.said)
+
+
 def fly_scenario(
     mission: Path,
     scenario: str,
@@ -225,17 +217,9 @@ def fly_scenario(
 ) -> dict[str, Any]:
     """``mavdq fly MISSION --scenario SCENARIO`` on the PX4 mock, no logs: its report.
     ``plant_config``: another plant than configs/mock-x650.yaml (a variant)."""
-    plan = FlightPlan(
-        mission=load_mission(mission),
-        mission_path=str(mission),
-        config=config or load_controller_config(X650),
-        config_path=str(X650),
-        log_dir=log_dir,
-        arm_allowed=True,
-        builtin_mock=True,
-        controller=controller,
-        logs=False,
-    )
+    plan = replace(mission_plan(mission, log_dir, X650), controller=controller, logs=False)
+    if config is not None:
+        plan.config = config
     return fly(plan, mock_link(scenario, seed, plant_config), _Quiet()).report
 
 

@@ -348,7 +348,7 @@ class DecoupledController:
     ) -> TorqueSetpoint:
         ch, models = self.channels, self.models
         limits = self.config.limits
-        accel = limits.angular_accel_max  # type: ignore[union-attr]
+        accel = self._accel
         b2x, b2y = models["x"].b[1], models["y"].b[1]
         b_yaw, b_z = models["yaw"].b[0], models["z"].b[0]
         roll, pitch, _ = state.euler
