@@ -24,16 +24,26 @@ def _errors(report: dict) -> list[float]:
             ("rms", "steady_max_abs")]  # fmt: skip
 
 
+SCENARIOS = load_mock_config(MOCK).scenario_names
+
+
+@pytest.fixture(scope="module")
+def calm(tmp_path_factory: pytest.TempPathFactory) -> list[float]:
+    """The hover's errors in ``calm``: what every other scenario must change (flown once
+    per worker; one test per scenario, so that no 20 s test is the suite's last)."""
+    folder = tmp_path_factory.mktemp("calm")
+    return _errors(fly_scenario(HOVER, "calm", folder, controller="nominal"))
+
+
+def test_calm_is_a_named_scenario() -> None:
+    assert "calm" in SCENARIOS
+
+
 @pytest.mark.slow
-def test_every_scenario_but_calm_changes_the_hovers_errors(tmp_path: Path) -> None:
-    names = load_mock_config(MOCK).scenario_names
-    assert "calm" in names
-    calm = _errors(fly_scenario(HOVER, "calm", tmp_path / "calm", controller="nominal"))
-    unchanged = []
-    for name in names:
-        if name == "calm":
-            continue
-        errors = _errors(fly_scenario(HOVER, name, tmp_path / name, controller="nominal"))
-        if max(abs(a - b) for a, b in zip(errors, calm, strict=True)) < 1e-3:
-            unchanged.append(name)
-    assert unchanged == []
+@pytest.mark.parametrize("name", [name for name in SCENARIOS if name != "calm"])
+def test_every_scenario_but_calm_changes_the_hovers_errors(
+    name: str, calm: list[float], tmp_path: Path
+) -> None:
+    errors = _errors(fly_scenario(HOVER, name, tmp_path, controller="nominal"))
+    change = max(abs(a - b) for a, b in zip(errors, calm, strict=True))
+    assert change >= 1e-3, (name, errors, calm)

@@ -11,6 +11,7 @@ for the wall clock to catch up (``mavdq fly --realtime``).
 from __future__ import annotations
 
 import asyncio
+import heapq
 import selectors
 import time
 from collections.abc import Callable, Mapping
@@ -130,16 +131,13 @@ class _SimulatingSelector(selectors.BaseSelector):
             if loop._ready or loop._stopping or self.in_flight:  # type: ignore[attr-defined]
                 return
             scheduled: list[asyncio.TimerHandle] = loop._scheduled  # type: ignore[attr-defined]
+            while scheduled and scheduled[0].cancelled():
+                # as _run_once drops a cancelled head: the live head is then the earliest
+                handle = heapq.heappop(scheduled)
+                handle._scheduled = False  # type: ignore[attr-defined]
+                loop._timer_cancelled_count -= 1  # type: ignore[attr-defined]
             now = mock.now
-            if scheduled:
-                head = scheduled[0]
-                when = (
-                    head.when()
-                    if not head.cancelled()
-                    else min((h.when() for h in scheduled if not h.cancelled()), default=None)
-                )
-            else:
-                when = None
+            when = scheduled[0].when() if scheduled else None
             if when is None:
                 horizon = IDLE_ADVANCE_S
             else:
