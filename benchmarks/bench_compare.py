@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import resource
 import statistics
 import subprocess
@@ -34,11 +33,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from mavdq.cli import SINGLE_THREAD_BLAS
+from mavdq.cli import use_single_thread_blas
 
-# as `mavdq compare` runs its workers (before numpy loads)
-for _name, _value in SINGLE_THREAD_BLAS.items():
-    os.environ.setdefault(_name, _value)
+use_single_thread_blas()  # as `mavdq compare` runs its workers (before numpy loads)
 
 from mavdq.campaign.plan import CampaignPlan, MissionInput
 from mavdq.campaign.pool import default_workers, run_local

@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import os
 
-from mavdq.cli import SINGLE_THREAD_BLAS
+from mavdq.cli import use_single_thread_blas
 
 # numpy's BLAS threads as `mavdq` runs them, set before anything below loads numpy: in
 # this process, in every worker and in every subprocess a test starts.
-for _name, _value in SINGLE_THREAD_BLAS.items():
-    os.environ.setdefault(_name, _value)
+use_single_thread_blas()
 
 import copy
 from collections.abc import Callable

@@ -62,8 +62,14 @@ with them and 1.8 without, ``mavdq tune`` 4.7 and 3.0, and a campaign's worker
 processes would share every core with them."""
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def use_single_thread_blas() -> None:
+    """:data:`SINGLE_THREAD_BLAS` into the environment, where the user has not set them:
+    call it before numpy loads (here, in the tests' conftest, in the benchmarks)."""
     for name, value in SINGLE_THREAD_BLAS.items():
-        os.environ.setdefault(name, value)  # a command's handler imports numpy, not this
+        os.environ.setdefault(name, value)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    use_single_thread_blas()  # a command's handler imports numpy, not this module
     args = build_parser().parse_args(argv)
     return run_handler(args.handler, args)
