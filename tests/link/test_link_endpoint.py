@@ -302,3 +302,41 @@ async def test_late_packets_count_as_reordered_not_as_drops(settings: LinkSettin
     assert endpoint.stats.seq_drops == 1
     assert endpoint.stats.seq_reordered == 1
     assert endpoint.stats.seq_duplicates == 1
+
+
+def test_a_sample_reaches_its_subscribers_before_the_tlog_and_the_file_keeps_the_wire_order(
+    settings: LinkSettings,
+) -> None:
+    """Recording a telemetry packet must not delay the setpoint it triggers: the subscriber
+    runs first. A setpoint sent meanwhile writes the waiting packet first, so the tlog
+    reads in the order of the wire."""
+    pipe = _Pipe()
+    records: list[bytes] = []
+    endpoint = MavlinkEndpoint(
+        pipe, settings, name="pipe", tlog=lambda _us, packet: records.append(packet)
+    )
+    recorded_at_call: list[int] = []
+
+    def answer(msg: mavlink.MAVLink_attitude_message, _t: float) -> None:
+        recorded_at_call.append(len(records))
+        endpoint.send(
+            mavlink.MAVLink_set_attitude_target_message(
+                msg.time_boot_ms, 1, 1, 128, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0.5
+            )
+        )
+
+    endpoint.subscribe("ATTITUDE", answer)
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    pipe.receiver(attitude(1).pack(mav) + attitude(2).pack(mav))  # one datagram, two samples
+    pipe.receiver(attitude(3).pack(mav))
+    assert recorded_at_call == [0, 2, 4]
+    parser = mavlink.MAVLink(None)
+    order = [(m.get_type(), m.time_boot_ms) for m in map(parser.decode, map(bytearray, records))]
+    assert order == [
+        ("ATTITUDE", 1),
+        ("SET_ATTITUDE_TARGET", 1),
+        ("ATTITUDE", 2),
+        ("SET_ATTITUDE_TARGET", 2),
+        ("ATTITUDE", 3),
+        ("SET_ATTITUDE_TARGET", 3),
+    ]

@@ -189,6 +189,9 @@ class MavlinkEndpoint:
         self.transport = transport
         self._sysid = sysid
         self._tlog = tlog
+        self._tlog_inbound: list[Message] = []
+        """received messages not yet in the tlog (:meth:`_record_inbound`)"""
+        self._tlog_inbound_us = 0
         self._clock = clock
         self._wall_clock = wall_clock
         self._t0 = clock()
@@ -250,6 +253,8 @@ class MavlinkEndpoint:
         self.stats.packets_out += 1
         self.stats.bytes_out += len(data)
         if self._tlog is not None:
+            if self._tlog_inbound:
+                self._record_inbound()
             self._tlog(int(self._wall_clock() * 1e6), data)
 
     def send_heartbeat(self) -> None:
@@ -324,15 +329,25 @@ class MavlinkEndpoint:
         messages = self.codec.decode(data)
         if not messages:
             return
-        wall_us = int(self._wall_clock() * 1e6) if self._tlog is not None else 0
+        tlog = self._tlog is not None
+        if tlog:
+            self._tlog_inbound_us = int(self._wall_clock() * 1e6)
+        try:
+            self._dispatch(messages, t, tlog)
+        finally:
+            if self._tlog_inbound:
+                self._record_inbound()
+
+    def _dispatch(self, messages: list[Message], t: float, tlog: bool) -> None:
+        stats = self.stats
         for msg in messages:
             msg_type = msg.get_type()
             if msg_type == "BAD_DATA":
                 self._count_bad(msg)
                 continue
             stats.packets_in += 1
-            if self._tlog is not None:
-                self._tlog(wall_us, bytes(msg.get_msgbuf()))
+            if tlog:
+                self._tlog_inbound.append(msg)
             self._check_sequence(msg)
             if self._filters and not all(accept(msg) for accept in self._filters):
                 stats.filtered += 1
@@ -344,6 +359,19 @@ class MavlinkEndpoint:
                 self._call(callback, msg, t)
             for callback in self._subscribers.get(ALL_MESSAGES, ()):
                 self._call(callback, msg, t)
+
+    def _record_inbound(self) -> None:
+        """Writes the received messages that wait for the tlog, stamped with their arrival.
+
+        They are written after their subscribers ran, so that recording a telemetry sample
+        never delays the setpoint it triggers; a setpoint sent meanwhile writes them first
+        (:meth:`send`), and the file keeps the order of the wire.
+        """
+        assert self._tlog is not None
+        pending, self._tlog_inbound = self._tlog_inbound, []
+        wall_us, tlog = self._tlog_inbound_us, self._tlog
+        for msg in pending:
+            tlog(wall_us, bytes(msg.get_msgbuf()))
 
     def _count_bad(self, msg: Message) -> None:
         """A signature rejection is not a parse error: count it apart (``bad_signatures``)."""

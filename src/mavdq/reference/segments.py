@@ -7,12 +7,12 @@ of them.
 from __future__ import annotations
 
 from cmath import exp as cexp
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from math import pi
 from typing import Protocol
 
 from mavdq.control.types import Reference, Vec3
-from mavdq.reference.shaping import smooth_step
+from mavdq.reference.shaping import STEP_DONE, smooth_step
 
 ZERO: Vec3 = (0.0, 0.0, 0.0)
 
@@ -38,9 +38,13 @@ class Hold:
     position: Vec3
     yaw: float
     duration: float
+    _held: Reference = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_held", Reference(position=self.position, yaw=self.yaw))
 
     def sample(self, t: float) -> Reference:
-        return Reference(position=self.position, yaw=self.yaw)
+        return self._held
 
     @property
     def end(self) -> tuple[Vec3, float]:
@@ -58,20 +62,37 @@ class ShapedMove:
     goal_yaw: float
     shape_s: float
     duration: float
+    _delta: tuple[float, float, float, float] = field(init=False, repr=False, compare=False)
+    """goal − start in north, east, down and (the short way round) yaw"""
+    _held: Reference = field(init=False, repr=False, compare=False)
+    """the reference once the step is done, as :meth:`_at` computes it for ``s = 1``"""
+
+    def __post_init__(self) -> None:
+        (n0, e0, d0), (n1, e1, d1) = self.start, self.goal
+        yaw_delta = (self.goal_yaw - self.start_yaw + pi) % (2 * pi) - pi
+        object.__setattr__(self, "_delta", (n1 - n0, e1 - e0, d1 - d0, yaw_delta))
+        object.__setattr__(self, "_held", self._at(STEP_DONE))
 
     def sample(self, t: float) -> Reference:
-        s = smooth_step(t, self.shape_s)
-        d = tuple(g - a for g, a in zip(self.goal, self.start, strict=True))
-        yaw_delta = (self.goal_yaw - self.start_yaw + pi) % (2 * pi) - pi
+        # The move is done for most of a mission's ticks: its reference is then a constant.
+        if t >= self.shape_s:
+            return self._held
+        return self._at(smooth_step(t, self.shape_s))
+
+    def _at(self, s: tuple[float, float, float, float, float]) -> Reference:
+        """``start + (goal − start)·s(t)`` with the derivatives of ``s`` (:func:`smooth_step`)."""
+        dn, de, dd, yaw_delta = self._delta
+        s0, s1, s2, s3, s4 = s
+        n0, e0, d0 = self.start
         return Reference(
-            position=tuple(a + di * s[0] for a, di in zip(self.start, d, strict=True)),  # type: ignore[arg-type]
-            velocity=(d[0] * s[1], d[1] * s[1], d[2] * s[1]),
-            acceleration=(d[0] * s[2], d[1] * s[2], d[2] * s[2]),
-            jerk=(d[0] * s[3], d[1] * s[3], d[2] * s[3]),
-            snap=(d[0] * s[4], d[1] * s[4], d[2] * s[4]),
-            yaw=self.start_yaw + yaw_delta * s[0],
-            yaw_rate=yaw_delta * s[1],
-            yaw_accel=yaw_delta * s[2],
+            position=(n0 + dn * s0, e0 + de * s0, d0 + dd * s0),
+            velocity=(dn * s1, de * s1, dd * s1),
+            acceleration=(dn * s2, de * s2, dd * s2),
+            jerk=(dn * s3, de * s3, dd * s3),
+            snap=(dn * s4, de * s4, dd * s4),
+            yaw=self.start_yaw + yaw_delta * s0,
+            yaw_rate=yaw_delta * s1,
+            yaw_accel=yaw_delta * s2,
         )
 
     @property

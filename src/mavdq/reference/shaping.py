@@ -25,6 +25,9 @@ _DERIVATIVES: tuple[tuple[float, ...], ...] = (_S,)
 for _ in range(4):
     _DERIVATIVES = (*_DERIVATIVES, _derivative(_DERIVATIVES[-1]))
 
+STEP_DONE = (1.0, 0.0, 0.0, 0.0, 0.0)
+"""``(s, s', s'', s''', s'''')`` once the step is over (and for a raw step)."""
+
 PEAK_VELOCITY_FACTOR = 315.0 / 128.0
 """``max s'(τ)`` (at τ = ½): a shaped move of Δ over T peaks at this · Δ/T."""
 
@@ -42,7 +45,7 @@ def smooth_step(t: float, duration: float) -> tuple[float, float, float, float, 
     Clamped outside ``[0, duration]``: 0 before, 1 after, derivatives 0.
     """
     if duration <= 0.0 or t >= duration:
-        return (1.0, 0.0, 0.0, 0.0, 0.0)
+        return STEP_DONE
     if t <= 0.0:
         return (0.0, 0.0, 0.0, 0.0, 0.0)
     tau = t / duration

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 from scipy.linalg import expm
@@ -132,10 +133,10 @@ def fence_brake(config: ControllerConfig) -> FenceBrake:
     )
 
 
-@dataclass(frozen=True, slots=True)
-class Stopping:
+class Stopping(NamedTuple):
     """The vehicle's stopping distance ``D(v)`` toward each face of the fence, m (0: not
-    moving toward it)."""
+    moving toward it). A named tuple: one is built every tick, for a fraction of a
+    dataclass's cost."""
 
     north: float = 0.0
     south: float = 0.0
@@ -233,21 +234,10 @@ class Fence:
         )
 
     def distance_outside(self, position: Vec3) -> float:
-        """How far ``position`` lies outside the fence, m (0 inside)."""
-        c = self.config
-        n0, e0, d0 = self.origin
-        north, east, height = position[0] - n0, position[1] - e0, d0 - position[2]
-        over = height - c.height_max_m
-        if isinstance(c, CylinderFence):
-            return max(0.0, over, math.hypot(north, east) - c.radius_m)
-        return max(
-            0.0,
-            over,
-            c.north_min_m - north,
-            north - c.north_max_m,
-            c.east_min_m - east,
-            east - c.east_max_m,
-        )
+        """How far ``position`` lies outside the fence, m (0 inside): ``-clearance``, exactly
+        (each of its terms is a clearance term negated)."""
+        clearance = self.clearance(position)
+        return -clearance if clearance < 0.0 else 0.0
 
 
 def _room(
@@ -332,8 +322,10 @@ class FenceGuard:
         stopping = STILL
         if motion is not None:
             here, velocity = motion
-            stats.closest_approach_m = min(stats.closest_approach_m, fence.clearance(here))
-            if (outside := fence.distance_outside(here)) > 0.0:
+            clearance = fence.clearance(here)
+            stats.closest_approach_m = min(stats.closest_approach_m, clearance)
+            if clearance < 0.0:
+                outside = -clearance
                 stats.vehicle_outside_ticks += 1
                 stats.max_outside_m = max(stats.max_outside_m, outside)
                 self._event(
