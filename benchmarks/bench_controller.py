@@ -1,6 +1,6 @@
 """Time one full controller tick: four channels, frame mapping and output mapping.
 
-Target (issue 2): median ≤ 20 µs per tick in CPython, i.e. ≤ 0.2 % of a 100 Hz
+Target: median ≤ 20 µs per tick in CPython, i.e. ≤ 0.2 % of a 100 Hz
 period. Prints a table; run ``python benchmarks/bench_controller.py``.
 """
 

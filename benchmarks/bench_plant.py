@@ -1,7 +1,7 @@
 """Physics-only speed of the mock plant: µs per physics step and simulated s per wall s.
 
-Run: ``python benchmarks/bench_plant.py [--seconds 20] [--runs 5]``. Target
-(issue 3): ≤ 10 µs per 500 Hz step in CPython, including the rate loop and
+Run: ``python benchmarks/bench_plant.py [--seconds 20] [--runs 5]``. Target:
+≤ 10 µs per 500 Hz step in CPython, including the rate loop and
 motors, so that the whole mock (with MAVLink at 100 Hz) runs ≥ 100x real time.
 Each case flies a gentle manoeuvre (rates/attitude/torque changing at 50 Hz,
 as a controller would send them) and reads ``measured_state`` at 100 Hz, once with

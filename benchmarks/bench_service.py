@@ -10,7 +10,7 @@ Side by side in one run, at each loop rate (default 100 and 250 Hz) for ``--seco
 * a bare pymavlink loop answering each ATTITUDE with a constant setpoint: from
   ``recv_match`` returning to ``set_attitude_target_send`` returning.
 
-Targets (issue 4): overruns < 0.1 % of ticks, p50 < 0.5 ms, p99 < 2 ms.
+Targets: overruns < 0.1 % of ticks, p50 < 0.5 ms, p99 < 2 ms.
 Run: ``python benchmarks/bench_service.py [--seconds 60] [--rates 100 250]``.
 """
 

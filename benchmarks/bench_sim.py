@@ -1,4 +1,4 @@
-"""Simulated seconds per wall second of the mock autopilot in lockstep (issue 3 target: >= 100x).
+"""Simulated seconds per wall second of the mock autopilot in lockstep (target: >= 100x).
 
 Setup: PX4 face, 500 Hz physics (configs/mock-x650.yaml), ATTITUDE and LOCAL_POSITION_NED
 at 100 Hz (SET_MESSAGE_INTERVAL), everything MAVLink on both sides: the mock encodes,

@@ -1,4 +1,4 @@
-"""Properties of ``DecoupledController.update`` over random states and references (issue 5).
+"""Properties of ``DecoupledController.update`` over random states and references.
 
 Whatever the state and the reference, finite ones within sane ranges or extreme ones
 up to the ``samples:`` limits, every setpoint is finite and respects the config's

@@ -1,4 +1,4 @@
-"""Every malformed config, mission or option (issue 5): one line naming what is wrong,
+"""Every malformed config, mission or option: one line naming what is wrong,
 exit code 2, no traceback. A test per case, for ``mavdq fly``, ``analyze``, ``sim`` and
 ``preflight``; none of them reaches a flight, a socket wait or a simulation.
 """

@@ -1,4 +1,4 @@
-"""Fuzzing the receive path (issue 5): random and mutated MAVLink byte streams, and random
+"""Fuzzing the receive path: random and mutated MAVLink byte streams, and random
 well-formed messages, into ``MavlinkEndpoint`` → ``StateAssembler`` → ``ControlLoop``.
 
 Whatever arrives: nothing raises (no subscriber fails), nothing hangs (hypothesis'

@@ -1,10 +1,10 @@
-"""Faulty links between mavdq and the mock (issue 5): loss, duplication, reordering, a
+"""Faulty links between mavdq and the mock: loss, duplication, reordering, a
 freeze, a cut, a reboot and a mode switched away, each ending in its specified state
 with a complete flight log.
 
 The fault model and the relay are tested first on their own; then the link-loss
 decisions fly in lockstep on the in-process mock (virtual time: a 5 s cut costs
-milliseconds); then each fault of the issue flies over real loopback sockets, ``mavdq
+milliseconds); then each fault flies over real loopback sockets, ``mavdq
 fly`` and ``mavdq sim`` as processes with :class:`~mavdq.sim.faults.FaultRelay` between
 them.
 """
@@ -649,7 +649,7 @@ def test_a_reboot_mid_flight_is_detected_before_the_loop_sees_its_samples(
     ), "a setpoint went out after the rebooted autopilot's first sample"
 
 
-# --- each fault of the issue, over real sockets -------------------------------------------
+# --- each fault, over real sockets -------------------------------------------------------
 
 
 def _fly_with(

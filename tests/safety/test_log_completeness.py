@@ -1,4 +1,4 @@
-"""The flight log survives the ways a flight ends early (issue 5): SIGINT and SIGTERM
+"""The flight log survives the ways a flight ends early: SIGINT and SIGTERM
 (hold, land, everything flushed), the autopilot process dying (link loss, everything
 flushed) and mavdq itself being killed (a crash loses at most the last write interval).
 

@@ -1,4 +1,4 @@
-"""Serial links (issue 5): hover over a pseudo-terminal pair at 921600 baud, as over a USB
+"""Serial links: hover over a pseudo-terminal pair at 921600 baud, as over a USB
 telemetry radio, against ``mavdq sim --listen pty``; at 57600 baud the loop's message
 rates do not fit, and ``mavdq fly`` says so with the numbers before connecting and
 refuses, as ``mavdq preflight`` calls the same link a no-go.

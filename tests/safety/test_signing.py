@@ -1,4 +1,4 @@
-"""MAVLink 2 signing (issue 5): ``--signing-key FILE`` on ``mavdq fly`` and ``mavdq sim``.
+"""MAVLink 2 signing: ``--signing-key FILE`` on ``mavdq fly`` and ``mavdq sim``.
 
 Key files first (the forms MAVProxy and PX4 use), then what the link counts and says
 when signatures do not match, then flights over loopback: both signed with one key

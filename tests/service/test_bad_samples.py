@@ -1,4 +1,4 @@
-"""Bad telemetry samples never reach the controller (issue 5): NaN/inf, absurd values,
+"""Bad telemetry samples never reach the controller: NaN/inf, absurd values,
 time going backwards, duplicated packets, a reboot, a second system on the link.
 
 The state assembly gets real MAVLink packets, framed by pymavlink and decoded by

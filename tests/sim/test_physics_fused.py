@@ -1,7 +1,7 @@
 """The plant's fused stepper is the module pipeline, bit for bit.
 
 ``Plant._run`` inlines the rate loop, allocator, motor lag, rotor forces and rigid
-body into one loop for speed (issue 3's benchmark), in ``mavdq.sim.physics.kernel``;
+body into one loop for speed (benchmarks/bench_plant.py), in ``mavdq.sim.physics.kernel``;
 both the installed kernel (compiled by mypyc where the build could) and its source run
 interpreted are checked. Here a reference stepper composes
 the modules themselves (``RateController.update``, ``Allocator.allocate``,
