@@ -4,9 +4,12 @@ Target: median ≤ 20 µs per tick in CPython, i.e. ≤ 0.2 % of a 100 Hz
 period. Prints a table; run ``python benchmarks/bench_controller.py``.
 
 Back to back, the ticks run with warm caches. In flight a tick follows one loop period
-of waiting for telemetry, in which the machine ran other things: the ``after idle``
-column sleeps one period before each tick, as the loop does, and is what the wire
-sees (benchmarks/bench_wire_latency.py). It is not the target's figure.
+of waiting for telemetry, in which the autopilot and everything else on the machine ran
+and the caches went cold: the ``after idle`` column sleeps one period before each tick,
+as the loop does, which is what the wire sees (benchmarks/bench_wire_latency.py). On a
+shared 2-core VM it is 6-7 times the back-to-back figure, and spinning the core for up
+to 1 ms before the tick does not bring it down (so it is not the clock ramping up). It
+is not the target's figure.
 """
 
 from __future__ import annotations
