@@ -109,3 +109,34 @@ async def test_the_time_columns_keep_the_microsecond_far_from_boot(
     stamps = [tuple(float(v) for v in row.split(",")[:2]) for row in rows]
     assert stamps == [pytest.approx((17342.53 + 0.01 * k, 1234.56 + 0.01 * k), abs=1e-6)
                       for k in range(3)]  # fmt: skip
+
+
+async def test_every_value_is_written_as_the_per_cell_forms_write_it(
+    x650: ControllerConfig, tmp_path: Path
+) -> None:
+    """A row is formatted in one call; its text is the per-cell forms' (``t`` to the
+    microsecond, floats to 6 significant digits, NaN as ``nan``), and a row holding a
+    value of another type is still written, cell by cell."""
+    from mavdq.service import recorder as module
+
+    recorder, setpoint = await _recording(x650, tmp_path / "flight.csv", 60.0)
+    recorder.observe_state(
+        VehicleState(
+            (1e-7, -2.5, -1234567.0),
+            (float("nan"), 0.1, -0.0),
+            (1.0, 2.0, 3.0),
+            (float("inf"), 1e300, -3.14159265),
+        )
+    )
+    recorder(TickRecord(17342.53, 1.5, "hover", True, False, HERE, setpoint))
+    recorder.observe_state(STATE)
+    recorder(TickRecord(17342.54, 1.51, "idle", False, True, None, setpoint))
+    rows = list(recorder._rows)
+    odd = (*rows[0][:5], None, *rows[0][6:])  # None where a float belongs
+    recorder._rows.append(odd)
+    await recorder.close()
+    lines = (tmp_path / "flight.csv").read_text().splitlines()[1:]
+    assert lines == [module._line_by_cell(row).rstrip("\n") for row in (*rows, odd)]
+    assert lines[0].split(",")[:8] == ["17342.530000", "1.500000", "hover", "1", "0", "1e-07",
+                                       "-2.5", "-1.23457e+06"]  # fmt: skip
+    assert lines[2].split(",")[5] == "None"

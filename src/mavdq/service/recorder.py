@@ -84,6 +84,7 @@ class FlightRecorder:
         self._true: tuple[float, ...] = _NAN4
         self.columns = (*COLUMNS, *(TRUTH_COLUMNS if truth else ()), *controller.log_columns)
         self._no_extra = (float("nan"),) * len(controller.log_columns)
+        self._line = _line_format(len(self.columns))
 
     async def start(self) -> FlightRecorder:
         if self.path is None:
@@ -161,14 +162,14 @@ class FlightRecorder:
             chunks = []
             try:
                 for start in range(0, len(rows), FORMAT_CHUNK_ROWS):
-                    chunks.append(_lines(rows[start : start + FORMAT_CHUNK_ROWS]))
+                    chunks.append(_lines(rows[start : start + FORMAT_CHUNK_ROWS], self._line))
                     await asyncio.sleep(0)  # a datagram that arrived meanwhile goes first
             except asyncio.CancelledError:
                 self._rows[:0] = rows  # close() cancelled us: it writes them
                 raise
             text = "".join(chunks)
         else:
-            text = _lines(rows)
+            text = _lines(rows, self._line)
         # Shielded: close() may cancel the flush task while this write waits for a worker
         # thread; the write itself must still happen, and close() waits for it.
         write = asyncio.ensure_future(self._write(text, len(rows)))
@@ -218,12 +219,29 @@ class FlightRecorder:
             self._file = None
 
 
-def _lines(rows: list[Row]) -> str:
+def _line_format(width: int) -> str:
+    """One row's line as a format string, formatted in one call: for a row of ``t``,
+    ``mission_t``, the phase, the two flags and then floats (everything the state, the
+    reference, the setpoint and :class:`~mavdq.control.base.ControllerStatus` hold), the
+    same text as :func:`_line_by_cell`. Per cell in Python, formatting was a tenth of a
+    logged lockstep flight's CPU."""
+    return "{:.6f},{:.6f},{},{},{}," + ",".join(("{:.6g}",) * (width - 5)) + "\n"
+
+
+def _lines(rows: list[Row], line: str) -> str:
+    out = []
+    for row in rows:
+        try:
+            out.append(line.format(*row))
+        except (TypeError, ValueError, IndexError):  # a value that is no float where one is
+            out.append(_line_by_cell(row))
+    return "".join(out)
+
+
+def _line_by_cell(row: Row) -> str:
     # t and mission_t to the microsecond: over a real link t is the event loop's clock,
     # seconds since boot, and 6 significant digits of 17342.53 are 0.1 s steps.
-    return "".join(
-        f"{row[0]:.6f},{row[1]:.6f}," + ",".join(map(_cell, row[2:])) + "\n" for row in rows
-    )
+    return f"{row[0]:.6f},{row[1]:.6f}," + ",".join(map(_cell, row[2:])) + "\n"
 
 
 def _cell(value: object) -> str:
