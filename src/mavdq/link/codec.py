@@ -96,8 +96,9 @@ def _layout(cls: Any) -> _Layout:
     return _Layout(cls, bytes([cls.crc_extra]), fields, identity, chars)
 
 
-_LAYOUTS: dict[int, _Layout] = {cls.id: _layout(cls) for cls in mavlink.mavlink_map.values()}
-"""message id → how to build it from a whole frame, for every message of the dialect"""
+_LAYOUTS: dict[int, _Layout] = {}
+"""message id → how to build it from a whole frame, made when the id first arrives (all of
+the dialect's at import took 20 ms of every command's start-up)"""
 _RATE_TARGET = mavlink.MAVLink_set_attitude_target_message
 _RATE_TARGET_CRC_EXTRA = bytes([_RATE_TARGET.crc_extra])
 
@@ -180,9 +181,13 @@ def _decode_hot(mav: mavlink.MAVLink, data: bytes) -> Message | None:
     size = len(data)
     if size < _V2_FRAMING or data[0] != 0xFD or data[2] != 0 or size != data[1] + _V2_FRAMING:
         return None
-    layout = _LAYOUTS.get(data[7] | data[8] << 8 | data[9] << 16)
+    msg_id = data[7] | data[8] << 8 | data[9] << 16
+    layout = _LAYOUTS.get(msg_id)
     if layout is None:
-        return None
+        known = mavlink.mavlink_map.get(msg_id)
+        if known is None:
+            return None
+        layout = _LAYOUTS[msg_id] = _layout(known)
     cls = layout.cls
     crc = data[-2] | data[-1] << 8
     if crc_mcrf4xx(data[1:-2] + layout.crc_extra) != crc:
