@@ -142,6 +142,23 @@ def test_missing_file_and_bad_yaml(tmp_path: Path) -> None:
         load_controller_config(scalar)
 
 
+def test_every_shipped_file_parses_as_the_python_loader_parses_it() -> None:
+    """The configs and missions are parsed by libyaml where PyYAML has it; the documents
+    are the pure-Python safe loader's, and a mistake is told in the Python loader's words."""
+    import yaml
+
+    from mavdq.config.loader import parse_yaml
+
+    repo = Path(__file__).resolve().parents[2]
+    files = sorted([*repo.glob("configs/*.yaml"), *repo.glob("missions/*.yaml")])
+    assert len(files) >= 10
+    for path in files:
+        text = path.read_text(encoding="utf-8")
+        assert repr(parse_yaml(text)) == repr(yaml.safe_load(text)), path
+    with pytest.raises(yaml.MarkedYAMLError, match=r"found character '\\t'"):
+        parse_yaml("a: 1\n\tb: 2\n")
+
+
 def test_cli_exits_2_with_one_line(mutated_config, capsys) -> None:
     path = mutated_config("x650.yaml", lambda d: d["channels"]["y"].update(f=0.0))
     assert main(["analyze", str(path)]) == 2

@@ -82,6 +82,24 @@ def resolve_path(path: str | Path, kind: str = "configs", *, beside: Path | None
     return here
 
 
+_LIBYAML_LOADER: type[yaml.CSafeLoader] | None = getattr(yaml, "CSafeLoader", None)
+"""PyYAML's safe loader on libyaml, where its wheel has it (it falls back without)"""
+
+
+def parse_yaml(text: str) -> Any:
+    """``yaml.safe_load(text)``, parsed by libyaml where PyYAML has it: a config in 3 ms
+    instead of 26, every command and every flight of a campaign reading two or three.
+    Both build the document with the same safe constructor. A document libyaml refuses
+    is parsed again in Python, which raises the error: its messages name what is wrong
+    (``found character '\\t' that cannot start any token``, libyaml's leave it out)."""
+    if _LIBYAML_LOADER is not None:
+        try:
+            return yaml.load(text, Loader=_LIBYAML_LOADER)  # CSafeLoader: safe constructor
+        except yaml.YAMLError:
+            pass
+    return yaml.safe_load(text)
+
+
 def read_yaml_mapping(path: str | Path) -> dict[str, Any]:
     """The YAML file as a mapping, or a one-line :class:`ConfigError`."""
     path = Path(path)
@@ -96,7 +114,7 @@ def read_yaml_mapping(path: str | Path) -> dict[str, Any]:
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
     try:
-        data = yaml.safe_load(text)
+        data = parse_yaml(text)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark
         where = f"line {mark.line + 1}: " if mark is not None else ""

@@ -26,7 +26,7 @@ from typing import Any, Literal
 
 import yaml
 
-from mavdq.config.loader import read_config_mapping, read_yaml_mapping
+from mavdq.config.loader import parse_yaml, read_config_mapping, read_yaml_mapping
 
 Path_ = tuple[str, ...]
 Value = float | Sequence[float] | str
@@ -179,7 +179,7 @@ def write_config(
     comment = "".join(f"# {line}\n".replace("# \n", "#\n") for line in header)
     if found == set(values):
         try:
-            parsed = yaml.safe_load(edited)
+            parsed = parse_yaml(edited)
         except yaml.YAMLError:
             parsed = None
         if _normalise(parsed) == _normalise(expected):

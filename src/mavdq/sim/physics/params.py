@@ -17,7 +17,7 @@ from typing import Annotated, Any, Literal
 import yaml
 from pydantic import Field, ValidationError, model_validator
 
-from mavdq.config.loader import deep_merge
+from mavdq.config.loader import deep_merge, parse_yaml
 from mavdq.config.strict import LAX_TYPES, NonNegativeFloat, PositiveFloat, StrictModel
 from mavdq.errors import ConfigError
 
@@ -347,7 +347,7 @@ def load_mock_config(path: str | Path, scenario: str = "default") -> MockConfig:
     except OSError as exc:
         raise ConfigError(f"{src}: cannot read: {exc.strerror}") from None
     try:
-        data = yaml.safe_load(text)
+        data = parse_yaml(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}: " if mark is not None else ""
