@@ -12,6 +12,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import all as mavlink
 
 from mavdq.link import LinkSettings, TlogWriter
+from mavdq.link.tlog import read_tlog
 
 
 async def test_every_packet_in_and_out_is_recorded_and_readable(
@@ -76,3 +77,59 @@ async def test_periodic_flush_writes_before_close(tmp_path: Path) -> None:
         assert path.read_bytes() == struct.pack(">Q", 5) + b"abc"
     finally:
         await tlog.close()
+
+
+def _written_tlog(path: Path) -> list[tuple[int, mavlink.MAVLink_message]]:
+    """A tlog of MAVLink 2 and 1 frames, one with a bad CRC, as (µs, message) written."""
+    v2 = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    messages = [
+        mavlink.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3),
+        mavlink.MAVLink_attitude_message(10, 0.1, -0.2, 0.3, 0.01, 0.02, 0.03),
+        mavlink.MAVLink_local_position_ned_message(10, 1.0, 2.0, -3.0, 0.1, 0.2, 0.3),
+        mavlink.MAVLink_set_attitude_target_message(
+            10, 1, 1, 128, [1, 0, 0, 0], 0.1, 0.2, 0.3, 0.6
+        ),
+        mavlink.MAVLink_attitude_message(20, 0.0, 0.0, 1.5, 0.0, 0.0, 0.0),
+    ]
+    records, kept = b"", []
+    for k, msg in enumerate(messages):
+        packet = bytes(msg.pack(v2, force_mavlink1=k == 4))  # the last as MAVLink 1
+        stamp = 1_700_000_000_000_000 + 10_000 * k
+        records += struct.pack(">Q", stamp) + packet
+        kept.append((stamp, msg))
+    bad = bytearray(mavlink.MAVLink_attitude_message(30, 9.0, 9.0, 9.0, 0, 0, 0).pack(v2))
+    bad[-1] ^= 0xFF
+    path.write_bytes(records + struct.pack(">Q", 1) + bytes(bad))
+    return kept
+
+
+def test_the_tlog_reader_gives_what_pymavlinks_reader_gives_for_the_ids_asked(
+    tmp_path: Path,
+) -> None:
+    path = tmp_path / "flight.tlog"
+    written = _written_tlog(path)
+    wanted = {mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET}
+    got = list(read_tlog(path, wanted))
+    theirs = []
+    reader = mavutil.mavlink_connection(str(path))
+    while (msg := reader.recv_match(type=["ATTITUDE", "SET_ATTITUDE_TARGET"])) is not None:
+        theirs.append((msg._timestamp, msg.to_dict()))
+    assert [(t, m.to_dict()) for t, m in got] == theirs  # the bad-CRC frame left out by both
+    assert [m.get_type() for _, m in got] == ["ATTITUDE", "SET_ATTITUDE_TARGET", "ATTITUDE"]
+    assert [t for t, _ in got] == [written[k][0] * 1.0e-6 for k in (1, 3, 4)]
+
+
+def test_the_tlog_reader_stops_at_a_cut_record_and_keeps_what_came_before(
+    tmp_path: Path,
+) -> None:
+    path = tmp_path / "flight.tlog"
+    _written_tlog(path)
+    data = path.read_bytes()
+    every = {mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_ATTITUDE}
+    whole = [m.get_type() for _, m in read_tlog(path, every)]
+    for cut in range(len(data)):
+        path.write_bytes(data[:cut])
+        kept = [m.get_type() for _, m in read_tlog(path, every)]
+        assert kept == whole[: len(kept)]
+    path.write_bytes(b"\x00garbage" * 7)
+    assert list(read_tlog(path, every)) == []

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import csv
 import logging
-import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -30,6 +29,7 @@ from mavdq.identify.fit import (
     fit_translation,
 )
 from mavdq.link.codec import mavlink
+from mavdq.link.tlog import read_tlog
 
 log = logging.getLogger(__name__)
 
@@ -59,6 +59,16 @@ REST_PHASE = "rest"
 _AUTOPILOT_INVALID = mavlink.MAV_AUTOPILOT_INVALID
 """a ground station's HEARTBEAT (mavdq's own in the tlog)"""
 _AUTOPILOT_ARDUPILOT = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+_HEARTBEAT_ID = (mavlink.MAVLINK_MSG_ID_HEARTBEAT,)
+_TLOG_IDS = frozenset(
+    (
+        mavlink.MAVLINK_MSG_ID_HEARTBEAT,
+        mavlink.MAVLINK_MSG_ID_ATTITUDE,
+        mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+        mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET,
+    )
+)
+"""the records :func:`_from_tlog` reads; the tlog's others are skipped undecoded"""
 AIRBORNE_M = 0.1
 """above the first sample's height by this much: in the air (the ground contact is not
 the model)"""
@@ -145,14 +155,11 @@ def _ardupilot_by_report(path: Path) -> bool | None:
 
 def _ardupilot_by_tlog(path: Path) -> bool | None:
     """Whether the first autopilot HEARTBEAT in the tlog is ArduPilot's (None: none read)."""
-    from pymavlink import mavutil
-
     try:
-        log = mavutil.mavlink_connection(str(path), dialect="common")
-        while (msg := log.recv_match(type="HEARTBEAT")) is not None:
+        for _, msg in read_tlog(path, _HEARTBEAT_ID):
             if msg.autopilot != _AUTOPILOT_INVALID:
                 return bool(msg.autopilot == _AUTOPILOT_ARDUPILOT)
-    except Exception:  # a truncated tlog: what came before it decides, else unknown
+    except OSError:
         return None
     return None
 
@@ -194,25 +201,15 @@ def _from_csv(path: Path) -> FlightSeries:
 def _from_tlog(path: Path) -> FlightSeries:
     """The tlog resampled at each SET_ATTITUDE_TARGET: the newest ATTITUDE and
     LOCAL_POSITION_NED before it, as the control tick saw them."""
-    from pymavlink import mavutil
-
-    try:
-        log = mavutil.mavlink_connection(str(path), dialect="common")
-    except Exception as exc:  # pymavlink raises bare Exceptions on a bad file
-        raise UserError(f"{path}: cannot read the tlog ({exc})") from None
     att: tuple[float, ...] | None = None
     att_seen = -1
     pos: tuple[float, float, float, float] | None = None
     columns: dict[str, list[float]] = {c: [] for c in SIGNALS}
     good: list[bool] = []
     last_att_used = -2
-    types = ["ATTITUDE", "LOCAL_POSITION_NED", "SET_ATTITUDE_TARGET", "HEARTBEAT"]
     ardupilot: bool | None = None
     try:
-        while True:
-            msg = log.recv_match(type=types)
-            if msg is None:
-                break
+        for stamp, msg in read_tlog(path, _TLOG_IDS):
             kind = msg.get_type()
             if kind == "HEARTBEAT":
                 if ardupilot is None and msg.autopilot != _AUTOPILOT_INVALID:
@@ -223,7 +220,6 @@ def _from_tlog(path: Path) -> FlightSeries:
             elif kind == "LOCAL_POSITION_NED":
                 pos = (msg.z, msg.vx, msg.vy, msg.vz)
             elif att is not None and pos is not None and msg.type_mask & 0x80:
-                stamp = float(getattr(msg, "_timestamp", math.nan))
                 values = (
                     stamp,
                     *att,
@@ -237,9 +233,8 @@ def _from_tlog(path: Path) -> FlightSeries:
                     columns[c].append(float(v))
                 good.append(att_seen != last_att_used)
                 last_att_used = att_seen
-    except Exception as exc:  # a truncated or corrupt record deep in pymavlink
-        if not columns["t"]:
-            raise UserError(f"{path}: the tlog is unreadable ({exc})") from None
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read the tlog ({exc.strerror or exc})") from None
     if len(columns["t"]) < 2:
         raise UserError(
             f"{path}: the tlog holds no body-rate SET_ATTITUDE_TARGET with ATTITUDE and "

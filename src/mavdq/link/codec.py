@@ -263,6 +263,20 @@ def _pack_rate_target(mav: mavlink.MAVLink, msg: Any) -> bytes:
     return data
 
 
+def decode_frame(mav: mavlink.MAVLink, frame: bytes) -> Message | None:
+    """One whole frame (a tlog record's packet) as its message; None when it is not a
+    valid message of the dialect (a bad CRC, an unknown id). The hot path, else
+    pymavlink's own ``decode`` (MAVLink 1, signed frames: their signature unchecked)."""
+    msg = _decode_hot(mav, frame)
+    if msg is not None:
+        return msg
+    try:
+        decoded: Message = mav.decode(bytearray(frame))
+    except mavlink.MAVError:
+        return None
+    return decoded
+
+
 def parse_stream(mav: mavlink.MAVLink, data: bytes) -> list[Message]:
     """``mav.parse_buffer(data)`` for a stream, without keeping what it has parsed.
 

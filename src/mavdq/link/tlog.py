@@ -13,26 +13,69 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import struct
-from collections.abc import Callable
+from collections.abc import Callable, Collection, Iterator
 from pathlib import Path
 from types import TracebackType
 from typing import TYPE_CHECKING
 
 import aiofiles
+from pymavlink.dialects.v20 import all as mavlink
 
 from mavdq.errors import UserError
+from mavdq.link.codec import decode_frame
 
 if TYPE_CHECKING:
     from aiofiles.threadpool.binary import AsyncBufferedIOBase
+
+    from mavdq.link.endpoint import Message
 
 TlogSink = Callable[[int, bytes], None]
 """``sink(unix_time_us, raw_packet)``: where the endpoint records every packet."""
 
 _TIMESTAMP = struct.Struct(">Q")
+_V2_MAGIC, _V1_MAGIC = 0xFD, 0xFE
+_SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
 
 
 def tlog_record(unix_time_us: int, packet: bytes) -> bytes:
     return _TIMESTAMP.pack(unix_time_us) + packet
+
+
+def read_tlog(path: str | Path, msg_ids: Collection[int]) -> Iterator[tuple[float, Message]]:
+    """``(UNIX time in s, message)`` of each record whose message id is in ``msg_ids``, in
+    the file's order; the other records are skipped undecoded.
+
+    Reading stops at the first record that is not a whole MAVLink frame (the tail of a
+    flight cut short, or something that is no tlog): what came before it is kept. A frame
+    with a bad CRC is skipped. OSError when the file cannot be read. pymavlink's
+    ``mavutil`` reader decodes every record in Python, about 25 µs each; this decodes
+    only the wanted ones, on the link's own decoder.
+    """
+    data = Path(path).read_bytes()
+    mav = mavlink.MAVLink(None)
+    size = len(data)
+    at = 0
+    while at + _TIMESTAMP.size + 2 <= size:
+        frame = at + _TIMESTAMP.size
+        magic, length = data[frame], data[frame + 1]
+        if magic == _V2_MAGIC:
+            if frame + 10 > size:
+                return
+            end = frame + 12 + length + (13 if data[frame + 2] & _SIGNED else 0)
+            msg_id = data[frame + 7] | data[frame + 8] << 8 | data[frame + 9] << 16
+        elif magic == _V1_MAGIC:
+            end = frame + 8 + length
+            msg_id = data[frame + 5] if frame + 6 <= size else -1
+        else:
+            return
+        if end > size:
+            return
+        if msg_id in msg_ids:
+            msg = decode_frame(mav, data[frame:end])
+            if msg is not None:
+                (unix_time_us,) = _TIMESTAMP.unpack_from(data, at)
+                yield unix_time_us * 1.0e-6, msg  # mavutil's expression, to the bit
+        at = end
 
 
 class TlogWriter:
