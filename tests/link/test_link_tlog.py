@@ -7,6 +7,9 @@ import struct
 import time
 from pathlib import Path
 
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from link_peer import Peer, linked_udp
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import all as mavlink
@@ -133,3 +136,29 @@ def test_the_tlog_reader_stops_at_a_cut_record_and_keeps_what_came_before(
         assert kept == whole[: len(kept)]
     path.write_bytes(b"\x00garbage" * 7)
     assert list(read_tlog(path, every)) == []
+
+
+@settings(settings.get_profile("mavdq-safety"))
+@given(
+    cuts=st.lists(st.integers(0, 400), max_size=4),
+    flips=st.lists(st.tuples(st.integers(0, 400), st.integers(0, 255)), max_size=6),
+    garbage=st.binary(max_size=64),
+)
+def test_whatever_a_tlog_holds_it_is_read_without_an_exception(
+    tmp_path_factory: pytest.TempPathFactory,
+    cuts: list[int],
+    flips: list[tuple[int, int]],
+    garbage: bytes,
+) -> None:
+    """A damaged file (bytes changed, cut, garbage appended) ends the reading or skips a
+    frame, never raises: identify then says in one line what it could not find."""
+    path = tmp_path_factory.mktemp("fuzz") / "flight.tlog"
+    _written_tlog(path)
+    data = bytearray(path.read_bytes())
+    for at, value in flips:
+        data[at % len(data)] = value
+    for at in cuts:
+        del data[at % max(len(data), 1) :]
+    path.write_bytes(bytes(data) + garbage)
+    for stamp, msg in read_tlog(path, range(256)):
+        assert isinstance(stamp, float) and msg.get_type() != "BAD_DATA"

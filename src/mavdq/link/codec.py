@@ -272,7 +272,7 @@ def decode_frame(mav: mavlink.MAVLink, frame: bytes) -> Message | None:
         return msg
     try:
         decoded: Message = mav.decode(bytearray(frame))
-    except mavlink.MAVError:
+    except (mavlink.MAVError, struct.error, ValueError, IndexError):  # whatever it finds wrong
         return None
     return decoded
 
