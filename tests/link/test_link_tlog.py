@@ -1,4 +1,5 @@
-"""The .tlog written through the endpoint reads back with pymavlink's own tlog reader."""
+"""The .tlog written through the endpoint reads back with pymavlink's own tlog reader, and
+mavdq's reader (``read_tlog``) gives what pymavlink's gives, whatever the file holds."""
 
 from __future__ import annotations
 
