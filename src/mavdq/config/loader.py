@@ -100,8 +100,11 @@ def parse_yaml(text: str) -> Any:
     return yaml.safe_load(text)
 
 
-def read_yaml_mapping(path: str | Path) -> dict[str, Any]:
-    """The YAML file as a mapping, or a one-line :class:`ConfigError`."""
+def read_yaml_mapping(
+    path: str | Path, expected: str = "a mapping of keys at the top level"
+) -> dict[str, Any]:
+    """The YAML file as a mapping, or a one-line :class:`ConfigError` (``expected`` says
+    what its top level must be)."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -122,7 +125,7 @@ def read_yaml_mapping(path: str | Path) -> dict[str, Any]:
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: invalid YAML: {exc}") from None
     if not isinstance(data, dict):
-        raise ConfigError(f"{path}: expected a mapping of keys at the top level")
+        raise ConfigError(f"{path}: expected {expected}")
     return data
 
 

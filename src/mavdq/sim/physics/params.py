@@ -14,10 +14,9 @@ import math
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-import yaml
 from pydantic import Field, ValidationError, model_validator
 
-from mavdq.config.loader import deep_merge, parse_yaml
+from mavdq.config.loader import deep_merge, read_yaml_mapping
 from mavdq.config.strict import LAX_TYPES, NonNegativeFloat, PositiveFloat, StrictModel
 from mavdq.errors import ConfigError
 
@@ -340,20 +339,7 @@ def _resolve_scenario(
 def load_mock_config(path: str | Path, scenario: str = "default") -> MockConfig:
     """Read ``path`` and resolve ``scenario`` (its ``base:`` chain merged in)."""
     src = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{src}: no such file") from None
-    except OSError as exc:
-        raise ConfigError(f"{src}: cannot read: {exc.strerror}") from None
-    try:
-        data = parse_yaml(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}: " if mark is not None else ""
-        raise ConfigError(f"{src}: {where}invalid YAML") from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"{src}: expected a mapping with 'plant' and 'scenarios'")
+    data = read_yaml_mapping(path, expected="a mapping with 'plant' and 'scenarios'")
     try:
         mock = MockFile.model_validate(data)
     except ValidationError as exc:
