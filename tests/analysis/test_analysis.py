@@ -7,7 +7,6 @@ import json
 
 import numpy as np
 import pytest
-from scipy.signal import StateSpace, impulse
 
 from mavdq.analysis import (
     analyse,
@@ -42,6 +41,8 @@ def test_gamma_falls_as_f_grows(config_name, request) -> None:
 
 def test_gamma_matches_brute_force_integration(x650) -> None:
     """Independent check: scipy's impulse response on a uniform fine grid."""
+    from scipy.signal import StateSpace, impulse  # 1 s to import: only where it is used
+
     model = channel_models(x650)["x"]
     K = np.asarray(x650.channels.x.K)
     result = gamma_l1(model, K, 2.0)

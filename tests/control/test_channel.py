@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 
 from mavdq.analysis import closed_loop_matrix
 from mavdq.control.channel import ChannelController
@@ -142,6 +141,8 @@ def test_an_input_cut_after_the_channel_advances_the_compensator_on_the_cut(x650
 
 def _continuous_loop(model: ChannelModel, K, f: float, delta, e0: np.ndarray, times: np.ndarray):
     """The same loop in continuous time: plant + continuous compensator, solved tightly."""
+    from scipy.integrate import solve_ivp  # 0.2 s to import: only where it is used
+
     real = compensator_realisation(model, f)
     k = np.asarray(K, dtype=float)
     n = model.order

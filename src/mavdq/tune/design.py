@@ -64,7 +64,6 @@ from typing import Literal
 import numpy as np
 from scipy.linalg import solve_continuous_are
 from scipy.optimize import minimize_scalar
-from scipy.signal import place_poles
 
 from mavdq.analysis import (
     _free_response,
@@ -224,7 +223,12 @@ def place(model: ChannelModel, poles: Sequence[complex] | np.ndarray) -> np.ndar
         for i in range(asked.size)
         for j in range(i)
     )
-    gain = _ackermann(A, B, asked) if repeated else place_poles(A, B, asked).gain_matrix
+    if repeated:
+        gain = _ackermann(A, B, asked)
+    else:
+        from scipy.signal import place_poles  # 0.5-1 s to import: only where poles are placed
+
+        gain = place_poles(A, B, asked).gain_matrix
     K = np.real(np.asarray(gain, dtype=complex)).ravel()
     if not poles_match(closed_loop_poles(model, K), asked):
         raise DesignError(f"channel {model.name}: the poles {asked} could not be placed")
