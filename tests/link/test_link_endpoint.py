@@ -4,6 +4,7 @@ subscriptions, waits, counters, over udpin, udpout and TCP."""
 from __future__ import annotations
 
 import asyncio
+import socket
 
 import pytest
 from link_peer import Linked, Peer, linked_udp, tcp_peer, udp_peer
@@ -258,6 +259,54 @@ async def test_ipv6_loopback_udpin(settings: LinkSettings) -> None:
     try:
         peer.heartbeat()
         assert (await endpoint.wait_target()).system == 1
+        assert (await peer.wait_for("HEARTBEAT")).type == mavlink.MAV_TYPE_GCS
+    finally:
+        await endpoint.close()
+        proto.transport.close()
+
+
+def _resolve_localhost_to_ipv6_first(monkeypatch: pytest.MonkeyPatch) -> None:
+    """This loop's resolver as Debian's and Fedora's answer for ``localhost`` (``::1``
+    listed first, RFC 6724), whatever this machine's /etc/hosts says."""
+    loop = asyncio.get_running_loop()
+    real = loop.getaddrinfo
+
+    async def ipv6_first(host, port, **kwargs):
+        if host != "localhost":
+            return await real(host, port, **kwargs)
+        return [
+            (socket.AF_INET6, socket.SOCK_DGRAM, 17, "", ("::1", port, 0, 0)),
+            (socket.AF_INET, socket.SOCK_DGRAM, 17, "", ("127.0.0.1", port)),
+        ]
+
+    monkeypatch.setattr(loop, "getaddrinfo", ipv6_first)
+
+
+async def test_udpin_localhost_listens_on_ipv4_where_sitl_sends_even_if_ipv6_resolves_first(
+    settings: LinkSettings, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _resolve_localhost_to_ipv6_first(monkeypatch)
+    endpoint = await connect("udpin:localhost:0", settings)
+    port = endpoint.transport.local_address[1]
+    peer = Peer()
+    proto, _ = await udp_peer(peer, remote=("127.0.0.1", port))  # an IPv4 autopilot
+    try:
+        assert endpoint.transport.local_address[0] == "127.0.0.1"
+        peer.heartbeat()
+        assert (await endpoint.wait_target()).system == 1
+    finally:
+        await endpoint.close()
+        proto.transport.close()
+
+
+async def test_udpout_localhost_sends_to_ipv4_even_if_ipv6_resolves_first(
+    settings: LinkSettings, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _resolve_localhost_to_ipv6_first(monkeypatch)
+    peer = Peer()
+    proto, port = await udp_peer(peer)  # an IPv4 autopilot listening on 127.0.0.1
+    endpoint = await connect(f"udpout:localhost:{port}", settings)
+    try:
         assert (await peer.wait_for("HEARTBEAT")).type == mavlink.MAV_TYPE_GCS
     finally:
         await endpoint.close()

@@ -219,3 +219,29 @@ def test_udpin_endpoint_answers_whoever_talks_first() -> None:
             assert hb is not None and hb.autopilot == R.MAV_AUTOPILOT_PX4
         finally:
             conn.close()
+
+
+async def test_udpin_localhost_listens_on_ipv4_as_the_client_resolves_it(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """With ``::1`` listed first for ``localhost`` (Debian's and Fedora's /etc/hosts), the
+    mock still binds 127.0.0.1, where ``mavdq fly --connect udpout:localhost:PORT`` and
+    pymavlink send."""
+    loop = asyncio.get_running_loop()
+    real = loop.getaddrinfo
+
+    async def ipv6_first(host, port, **kwargs):
+        if host != "localhost":
+            return await real(host, port, **kwargs)
+        return [
+            (socket.AF_INET6, socket.SOCK_DGRAM, 17, "", ("::1", port, 0, 0)),
+            (socket.AF_INET, socket.SOCK_DGRAM, 17, "", ("127.0.0.1", port)),
+        ]
+
+    monkeypatch.setattr(loop, "getaddrinfo", ipv6_first)
+    server = SimServer(make_autopilot("px4"), parse_listen_address("udpin:localhost:0"))
+    await server.start()
+    try:
+        assert server.address is not None and server.address[0] == "127.0.0.1"
+    finally:
+        await server.stop()

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from mavdq.errors import UserError
-from mavdq.link.transports.udp import local_host_for
+from mavdq.link.transports.udp import local_host_for, resolve_udp
 from mavdq.sim.autopilot.base import MockAutopilot
 
 DEFAULT_URLS = {"px4": "udpout:127.0.0.1:14540", "ardupilot": "tcp:127.0.0.1:5760"}
@@ -257,11 +257,14 @@ class SimServer:
                 if ep.kind == "udpout":
                     local = (local_host_for(ep.host), self.local_port)
                     remote: tuple[str, int] | None = (ep.host, ep.port)
+                    family = 0
                 else:
-                    local = (ep.host, ep.port)
+                    # IPv4 first, as the client resolves the same name (resolve_udp)
+                    family, bound = await resolve_udp(ep.host, ep.port)
+                    local = (bound[0], bound[1])
                     remote = None
                 transport, _ = await loop.create_datagram_endpoint(
-                    lambda: _UdpProtocol(self.runner, remote), local_addr=local
+                    lambda: _UdpProtocol(self.runner, remote), local_addr=local, family=family
                 )
                 self.address = transport.get_extra_info("sockname")[:2]
                 self._closers.append(transport.close)

@@ -45,12 +45,11 @@ class UdpTransport(AsyncioTransport):
     async def open(cls, spec: UdpSpec) -> UdpTransport:
         loop = asyncio.get_running_loop()
         try:
-            infos = await loop.getaddrinfo(spec.host, spec.port, type=socket.SOCK_DGRAM)
+            family, address = await resolve_udp(spec.host, spec.port)
         except socket.gaierror as exc:
             raise UserError(
                 f"{spec.url}: cannot resolve host {spec.host!r}: {exc.strerror}"
             ) from None
-        family, _, _, _, address = infos[0]
         if spec.mode == "udpin":
             self = cls(spec, peer=None)
             local: Address = address
@@ -89,6 +88,20 @@ class UdpTransport(AsyncioTransport):
         if self.spec.mode == "udpin":
             self.peer = addr  # pymavlink udpin: reply to whoever spoke last
         self._receiver(data)
+
+
+async def resolve_udp(host: str, port: int) -> tuple[int, Address]:
+    """``host:port`` as a UDP socket's family and address, IPv4 first.
+
+    A name such as ``localhost`` may resolve to ``::1`` before ``127.0.0.1`` (RFC 6724
+    order, with Debian's and Fedora's /etc/hosts), while PX4 SITL, ArduPilot SITL and
+    MAVProxy speak IPv4 UDP, as pymavlink does. An IPv6 literal resolves to IPv6 only,
+    and a name with IPv6 addresses only stays IPv6. ``socket.gaierror`` when it does
+    not resolve.
+    """
+    infos = await asyncio.get_running_loop().getaddrinfo(host, port, type=socket.SOCK_DGRAM)
+    family, _, _, _, address = min(infos, key=lambda info: info[0] != socket.AF_INET)
+    return family, address
 
 
 def local_host_for(host: str, family: int | None = None) -> str:
