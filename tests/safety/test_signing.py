@@ -109,6 +109,44 @@ async def test_a_signing_endpoint_rejects_and_counts_what_is_not_signed_with_its
     assert wire.sent[-1][2] & mavlink.MAVLINK_IFLAG_SIGNED
 
 
+def _mavlink1_heartbeats(count: int) -> list[bytes]:
+    """MAVLink 1 HEARTBEATs with consecutive sequence numbers (odd ones set the bit a
+    MAVLink 2 frame's signed flag sits on)."""
+    vehicle = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    frames = []
+    for seq in range(count):
+        vehicle.seq = seq
+        msg = mavlink.MAVLink_heartbeat_message(
+            mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 3, 3
+        )
+        frames.append(bytes(msg.pack(vehicle, force_mavlink1=True)))
+    return frames
+
+
+async def test_mavlink1_on_a_signing_link_is_unsigned_not_a_wrong_key(
+    settings: LinkSettings,
+) -> None:
+    """ArduPilot with SERIALn_PROTOCOL 1, or an old radio: nothing it sends can be signed,
+    and the hint says so instead of blaming the key."""
+    wire = _Wire()
+    endpoint = MavlinkEndpoint(
+        wire, settings, name="test", codec=MavlinkCodec(signing=SigningKey(SECRET))
+    )
+    for frame in _mavlink1_heartbeats(10):
+        wire.receiver(frame)
+    stats = endpoint.stats
+    assert (stats.bad_signatures, stats.unsigned_rejected, stats.mavlink1_rejected) == (0, 10, 10)
+    assert "MAVLink 1 messages were rejected" in endpoint.signing_hint()
+    assert "does not match" not in endpoint.signing_hint()
+
+
+def test_the_mock_counts_mavlink1_as_unsigned() -> None:
+    codec = AutopilotCodec(signing=SigningSetup(SECRET, initial_timestamp=1))
+    for frame in _mavlink1_heartbeats(10):
+        codec.decode(frame)
+    assert (codec.unsigned_rejected, codec.bad_signatures) == (10, 0)
+
+
 async def test_an_unsigned_endpoint_notices_a_signing_autopilot(settings: LinkSettings) -> None:
     wire = _Wire()
     endpoint = MavlinkEndpoint(wire, settings, name="test")

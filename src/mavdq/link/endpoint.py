@@ -22,6 +22,7 @@ from mavdq.link.codec import MavlinkCodec, mavlink
 from mavdq.link.connection import parse_connection
 from mavdq.link.errors import LinkError
 from mavdq.link.settings import LinkSettings
+from mavdq.link.signing import is_mavlink1_frame, is_signed_frame
 from mavdq.link.tlog import TlogSink
 from mavdq.link.transport import Transport
 from mavdq.link.transports import open_transport
@@ -97,6 +98,8 @@ class LinkStats:
     callback_errors: int = 0
     unsigned_rejected: int = 0
     """unsigned packets dropped because this link signs (``--signing-key``)"""
+    mavlink1_rejected: int = 0
+    """of those, MAVLink 1 packets (which cannot be signed)"""
     bad_signatures: int = 0
     """signed packets dropped for a wrong key or a replayed timestamp"""
     signed_heartbeats: int = 0
@@ -377,10 +380,12 @@ class MavlinkEndpoint:
         """A signature rejection is not a parse error: count it apart (``bad_signatures``)."""
         if getattr(msg, "reason", "") != "Invalid signature":
             self.stats.parse_errors += 1
-        elif len(msg.data) > 2 and msg.data[2] & mavlink.MAVLINK_IFLAG_SIGNED:
+        elif is_signed_frame(msg.data):
             self.stats.bad_signatures += 1
         else:
             self.stats.unsigned_rejected += 1
+            if is_mavlink1_frame(msg.data):
+                self.stats.mavlink1_rejected += 1
 
     def signing_hint(self) -> str:
         """Why the peer may not hear us or we not hear it, from the signing counters ("")."""
@@ -389,6 +394,12 @@ class MavlinkEndpoint:
             return (
                 f"{stats.bad_signatures} messages with a wrong signature were rejected: "
                 "--signing-key does not match the autopilot's key"
+            )
+        if stats.mavlink1_rejected:
+            return (
+                f"{stats.mavlink1_rejected} MAVLink 1 messages were rejected: MAVLink 1 "
+                "cannot be signed; set the autopilot's link to MAVLink 2 (ArduPilot "
+                "SERIALn_PROTOCOL 2, PX4 MAV_PROTO_VER 2) or fly without --signing-key"
             )
         if stats.unsigned_rejected:
             return (

@@ -35,6 +35,21 @@ SIGNING_EPOCH_S = 1420070400.0
 UNSIGNED_ALLOWED = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS, mavlink.MAVLINK_MSG_ID_RADIO})
 
 
+def is_signed_frame(frame: bytes | bytearray) -> bool:
+    """A MAVLink 2 frame with its signed flag set. (Byte 2 is a MAVLink 2 frame's
+    incompatibility flags; in a MAVLink 1 frame it is the sequence number.)"""
+    return (
+        len(frame) > 2
+        and frame[0] == mavlink.PROTOCOL_MARKER_V2
+        and bool(frame[2] & mavlink.MAVLINK_IFLAG_SIGNED)
+    )
+
+
+def is_mavlink1_frame(frame: bytes | bytearray) -> bool:
+    """A MAVLink 1 frame, which cannot be signed."""
+    return len(frame) > 0 and frame[0] == mavlink.PROTOCOL_MARKER_V1
+
+
 def signing_timestamp(unix_time_s: float | None = None) -> int:
     """The signing timestamp for a UNIX time (now by default), in 10 µs units."""
     now = time.time() if unix_time_s is None else unix_time_s

@@ -16,6 +16,7 @@ def check_signing(endpoint: MavlinkEndpoint, signing: bool) -> CheckResult | Non
     values = {
         "signed": signing,
         "unsigned_rejected": stats.unsigned_rejected,
+        "mavlink1_rejected": stats.mavlink1_rejected,
         "bad_signatures": stats.bad_signatures,
         "signed_heartbeats": stats.signed_heartbeats,
     }
@@ -27,6 +28,8 @@ def check_signing(endpoint: MavlinkEndpoint, signing: bool) -> CheckResult | Non
         return CheckResult("MAVLink signing", True, detail, "", values)
     if stats.bad_signatures:
         fix = "--signing-key FILE with the autopilot's own key"
+    elif stats.mavlink1_rejected:
+        fix = "set the autopilot's link to MAVLink 2, or drop --signing-key"
     elif stats.unsigned_rejected:
         fix = "set the same key on the autopilot (MAVProxy: signing setup), or drop --signing-key"
     else:

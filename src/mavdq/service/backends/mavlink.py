@@ -296,6 +296,7 @@ class MavlinkBackend:
             "seq_drops": stats.seq_drops,
             "seq_duplicates": stats.seq_duplicates,
             "unsigned_rejected": stats.unsigned_rejected,
+            "mavlink1_rejected": stats.mavlink1_rejected,
             "bad_signatures": stats.bad_signatures,
             **(self._rates.summary() if self._rates is not None else {}),
         }

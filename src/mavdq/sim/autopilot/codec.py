@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 from pymavlink.dialects.v20 import all as mavlink
 
 from mavdq.link.codec import crc_mcrf4xx, parse_stream
+from mavdq.link.signing import is_signed_frame
 
 if TYPE_CHECKING:
     from mavdq.link.endpoint import Message
@@ -214,7 +215,7 @@ class AutopilotCodec:
     def _count_rejections(self, messages: list[Message]) -> list[Message]:
         for msg in messages:
             if msg.get_type() == "BAD_DATA" and msg.reason == "Invalid signature":
-                if len(msg.data) > 2 and msg.data[2] & mavlink.MAVLINK_IFLAG_SIGNED:
+                if is_signed_frame(msg.data):
                     self.bad_signatures += 1
                 else:
                     self.unsigned_rejected += 1
