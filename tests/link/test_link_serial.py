@@ -76,6 +76,29 @@ async def test_the_far_end_closing_marks_the_link_lost(pty_pair: tuple[int, str]
         transport.close()  # idempotent
 
 
+async def test_what_is_sent_after_the_device_went_away_is_counted_not_written(
+    pty_pair: tuple[int, str], caplog: pytest.LogCaptureFixture
+) -> None:
+    """A USB radio unplugged in flight: setpoints at 100 Hz must not each log a failed
+    write until the flight ends."""
+    master, path = pty_pair
+    transport = SerialTransport.open(parse_connection(path, baud=57600))
+    try:
+        os.close(master)
+        for _ in range(100):
+            if transport.lost:
+                break
+            await asyncio.sleep(0.01)
+        assert transport.lost
+        caplog.clear()
+        for _ in range(5):
+            transport.send(b"\xfd" + bytes(20))
+        assert transport.send_errors == 5
+        assert not [r for r in caplog.records if "write failed" in r.getMessage()]
+    finally:
+        transport.close()
+
+
 async def test_missing_device_and_bad_baud_are_user_errors(tmp_path) -> None:
     with pytest.raises(UserError, match="no such device"):
         SerialTransport.open(parse_connection(str(tmp_path / "ttyNOPE"), baud=57600))

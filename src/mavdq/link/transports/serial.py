@@ -181,7 +181,9 @@ class SerialTransport(ByteTransport):
         self._fd = None
 
     def _closed(self) -> bool:
-        return self._fd is None
+        # A device that went away stays away (a new USB device is a new fd): what is sent
+        # after it counts in send_errors, without a write and a warning per setpoint.
+        return self._fd is None or self.lost
 
     def _write(self, data: bytes) -> None:
         self._writer.write(data)
@@ -209,4 +211,5 @@ class SerialTransport(ByteTransport):
         assert self._fd is not None
         self.lost = True
         self._loop.remove_reader(self._fd)
+        self._writer.stop()
         log.warning("%s: device closed", self.spec.url)
