@@ -90,6 +90,8 @@ class SharedLink:
         self._beat_handle: asyncio.TimerHandle | None = self._loop.call_soon(self._beat)
         self.armed_at: float | None = None
         self.autopilot_heartbeats_dropped = False
+        self.cut_until = -math.inf
+        """the vehicle's radio is gone until then: nothing between mavdq and the autopilot"""
         self.autopilot_heartbeats = 0
         """delivered to mavdq"""
         self.member_heartbeats = 0
@@ -110,6 +112,8 @@ class SharedLink:
             for msg in self._up.parse_buffer(data) or ():
                 if msg.get_type() == "COMMAND_LONG":
                     self.commands.append((self._loop.time(), msg.command, msg.param1))
+        if self._loop.time() < self.cut_until:
+            return
         self.inner.send(data)
 
     def set_receiver(self, callback: Receiver) -> None:
@@ -144,6 +148,8 @@ class SharedLink:
         self.inner.send(mavlink.MAVLink_command_long_message(1, 1, command, 0, *p).pack(self.mav))
 
     def _on_bytes(self, data: bytes) -> None:
+        if self._loop.time() < self.cut_until:
+            return
         if message_id(data) == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
             for msg in self._down.parse_buffer(data) or ():
                 if msg.get_srcSystem() == 1 and msg.get_srcComponent() == 1:
@@ -195,6 +201,17 @@ def switch_to_hold(link: SharedLink, now: float) -> None:
     )
 
 
+def cut_the_vehicle_radio(seconds: float) -> Action:
+    """The vehicle's radio goes quiet both ways; the member, on the ground side of the
+    router, goes on beating to mavdq."""
+
+    def action(link: SharedLink, now: float) -> None:
+        link.events["cut"] = now
+        link.cut_until = now + seconds
+
+    return action
+
+
 def silence_autopilot_heartbeats(link: SharedLink, now: float) -> None:
     """The autopilot's HEARTBEATs stop reaching mavdq; the member's keep coming."""
     link.events["silenced"] = now
@@ -232,6 +249,7 @@ def _fly(
     hover_s: float = HOVER_S,
     name: str = "flight",
     flavour: Flavour = "px4",
+    resume: bool = False,
 ) -> Flown:
     mission_path = write_short_hover(tmp_path, hover_s=hover_s)
     plan = FlightPlan(
@@ -243,6 +261,7 @@ def _fly(
         arm_allowed=True,
         builtin_mock=True,
         set_params=True,  # ArduPilot's GUID_OPTIONS and GUID_TIMEOUT
+        resume=resume,
     )
     links: list[SharedLink] = []
 
@@ -379,6 +398,20 @@ def test_autopilot_heartbeat_loss_fires_while_the_member_keeps_beating(
     # Commanding stopped at the loss, link_loss_s after the autopilot's last HEARTBEAT.
     stopped = link.setpoints[-1] - link.events["silenced"]
     assert loss - 1.0 <= stopped <= loss + 0.05, stopped
+
+
+def test_a_radio_loss_is_a_link_loss_while_the_member_keeps_beating(tmp_path: Path) -> None:
+    """QGroundControl behind the same router is still heard when the vehicle's radio is
+    gone: that is no sign of the autopilot. Stale telemetry with the autopilot silent is a
+    link loss, not a reason to land (which would end the flight before --resume could
+    fly it on)."""
+    flown = _fly(tmp_path, QGC, [(LOWER_AT_S, cut_the_vehicle_radio(5.0))], resume=True)
+    report = flown.report
+    assert flown.link.member_heartbeats >= LOWER_AT_S + 5.0  # beating all along
+    assert any("a link loss, not landing" in f for f in report["failsafes"]), report["failsafes"]
+    assert not any("stale for more than" in f for f in report["failsafes"]), report["failsafes"]
+    assert report["link_watch"]["losses"] == 1 and report["link_watch"]["resumes"] == 1
+    assert "mission not completed" not in report["criteria_missed"]
 
 
 def test_a_mode_switched_by_the_member_is_a_takeover_and_nothing_follows_it(

@@ -202,6 +202,7 @@ class MavlinkEndpoint:
         self._filters: tuple[InboundFilter, ...] = ()
         self._latest: dict[str, tuple[Message, float]] = {}
         self._last_seq: dict[tuple[int, int], int] = {}
+        self._packets_from: dict[tuple[int, int], int] = {}
         self._target: Target | None = None
         self._target_heard = asyncio.Event()
         self._target_heartbeat: tuple[Message, float] | None = None
@@ -424,6 +425,8 @@ class MavlinkEndpoint:
 
     def _check_sequence(self, msg: Message) -> None:
         key = (msg.get_srcSystem(), msg.get_srcComponent())
+        heard = self._packets_from
+        heard[key] = heard.get(key, 0) + 1
         seq = msg.get_seq()
         last = self._last_seq.get(key)
         if last is None:
@@ -477,6 +480,11 @@ class MavlinkEndpoint:
             and msg.get_srcSystem() == target.system
             and msg.get_srcComponent() == target.component
         )
+
+    def packets_from(self, system: int, component: int) -> int:
+        """Packets received from one source (before the inbound filters): whether the
+        autopilot itself is still heard, while other members of the link may still be."""
+        return self._packets_from.get((system, component), 0)
 
     def is_target_heartbeat(self, msg: Message) -> bool:
         """The target autopilot's own HEARTBEAT (:func:`is_vehicle_heartbeat`, from it)."""

@@ -271,7 +271,10 @@ class MavlinkBackend:
         )
 
     def link_silent(self, stale_for: float) -> bool:
-        count = self.endpoint.stats.packets_in
+        # The autopilot's own packets: another member of a shared link (QGroundControl
+        # behind the same router) goes on being heard when the vehicle's radio is gone.
+        target = self.endpoint.require_target()
+        count = self.endpoint.packets_from(target.system, target.component)
         mark = self._silence_mark
         if mark is None or stale_for < mark[0]:  # a new stale episode starts counting
             self._silence_mark = (stale_for, count)
