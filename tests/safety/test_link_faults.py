@@ -536,6 +536,43 @@ def test_resume_refuses_when_someone_else_changed_the_mode(tmp_path: Path) -> No
     assert link.monitor.custom_mode == PX4_LAND  # left as the other station set it
 
 
+@pytest.mark.parametrize("after_return_s", [0.2, 0.45])
+def test_a_mode_change_while_offboard_is_re_entered_is_a_takeover(
+    tmp_path: Path, after_return_s: float
+) -> None:
+    """The link is back and mavdq streams its half second of setpoints before asking for
+    OFFBOARD; another station lands the vehicle meanwhile. mavdq must not switch it back."""
+    returned_s = 3.0 + 5.0
+
+    def gcs_lands_it(link: ScriptedLink, now: float) -> None:
+        link.inject(command_long(mavlink.MAV_CMD_NAV_LAND))
+
+    report, _, messages = _fly_lockstep(
+        tmp_path,
+        [(3.0, _cut(5.0)), (returned_s + after_return_s, gcs_lands_it)],
+        resume=True,
+    )
+    assert _has(report, "from AUTO.LOITER to AUTO.LAND while offboard was re-entered"), report[
+        "failsafes"
+    ]
+    assert report["link_watch"]["resumes"] == 0
+    modes = [
+        (m._timestamp, m.custom_mode)
+        for m in messages
+        if m.get_type() in ("HEARTBEAT", "CURRENT_MODE") and not from_mavdq(m)
+    ]
+    landing = next(t for t, mode in modes if mode == PX4_LAND)
+    assert all(mode == PX4_LAND for t, mode in modes if t >= landing)  # left as it was set
+    asked = [
+        m
+        for m in messages
+        if m.get_type() == "COMMAND_LONG" and m.command == mavlink.MAV_CMD_DO_SET_MODE
+    ]
+    assert all(m._timestamp < landing for m in asked)
+    setpoints = [m._timestamp for m in messages if m.get_type() == "SET_ATTITUDE_TARGET"]
+    assert setpoints[-1] <= landing + 0.011  # at most the tick that was under way
+
+
 def test_resume_on_ardupilot_after_guid_timeout(tmp_path: Path) -> None:
     """ArduPilot flies on the last setpoint for GUID_TIMEOUT (1 s once mavdq has set it),
     then levels and holds altitude in GUIDED: the link returns to a hovering vehicle."""

@@ -40,7 +40,7 @@ from mavdq.link.codec import mavlink
 from mavdq.link.endpoint import MavlinkEndpoint, Message, Subscription, is_vehicle_heartbeat
 from mavdq.link.errors import LinkError
 from mavdq.link.profiles import AutopilotProfile
-from mavdq.link.profiles.base import is_armed
+from mavdq.link.profiles.base import MODE_MESSAGES, is_armed, mode_shown
 from mavdq.service.loop import ControlLoop
 from mavdq.service.state import StateAssembler
 
@@ -281,6 +281,20 @@ async def _setpoints_flowing(loop: ControlLoop, seconds: float, ready: asyncio.E
     ready.set()
 
 
+async def _enter_offboard(
+    profile: AutopilotProfile, endpoint: MavlinkEndpoint, loop: ControlLoop
+) -> None:
+    """The profile's offboard entry, with half a second of setpoints first (PX4's rule)."""
+    ready = asyncio.Event()
+    flowing = asyncio.ensure_future(_setpoints_flowing(loop, 0.5, ready))
+    try:
+        await profile.enter_offboard(endpoint, ready)
+    finally:
+        flowing.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await flowing
+
+
 async def resume(
     *,
     watch: LinkWatch,
@@ -321,19 +335,45 @@ async def resume(
     if reason:
         failsafe(f"link returned after {silence:.1f} s; not resuming: {reason}")
         return False
-    loop.resume()  # setpoints flow; a non-offboard HEARTBEAT is not a takeover yet
-    ready = asyncio.Event()
-    flowing = asyncio.ensure_future(_setpoints_flowing(loop, 0.5, ready))
+    assert hb is not None  # (resume_refusal refuses without one)
+    left_in = profile.decode_mode(hb[0])
+    # Setpoints flow while the autopilot is still in the mode the loss left it in, which is
+    # no takeover; any other mode but offboard is someone else's, and ends the resume.
+    entering = asyncio.ensure_future(_enter_offboard(profile, endpoint, loop))
+    taken_by: list[str] = []
+
+    def watch_mode(msg: Message, _t: float) -> None:
+        shown = mode_shown(endpoint, msg)
+        if shown is None or profile.is_offboard_mode(shown) or taken_by:
+            return
+        mode = profile.decode_mode(shown)
+        if mode != left_in:
+            taken_by.append(mode)
+            loop.stop()
+            entering.cancel()
+
+    subscriptions = [endpoint.subscribe(name, watch_mode) for name in MODE_MESSAGES]
+    loop.resume()
     try:
-        await profile.enter_offboard(endpoint, ready)
+        await entering
+    except asyncio.CancelledError:
+        current = asyncio.current_task()
+        if not taken_by or (current is not None and current.cancelling()):
+            raise  # the flight itself is being cancelled
     except LinkError as exc:
         loop.stop()
         failsafe(f"link returned after {silence:.1f} s; re-entering offboard failed: {exc}")
         return False
     finally:
-        flowing.cancel()
-        with contextlib.suppress(asyncio.CancelledError):
-            await flowing
+        for subscription in subscriptions:
+            subscription.cancel()
+    if taken_by:
+        failsafe(
+            f"link returned after {silence:.1f} s; not resuming: the autopilot switched "
+            f"from {left_in} to {taken_by[0]} while offboard was re-entered: a takeover; "
+            "mavdq stopped sending setpoints"
+        )
+        return False
     if watch.lost or not loop.resumed():
         loop.stop()
         return False  # lost again, or a takeover or reboot while re-entering

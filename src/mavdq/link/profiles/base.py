@@ -42,6 +42,26 @@ class ModeFields(Protocol):
 ModeSource = Message | ModeFields
 """What the mode decoders read: a HEARTBEAT, or its mode fields from another message."""
 
+MODE_MESSAGES = ("HEARTBEAT", "CURRENT_MODE")
+"""the messages that show the autopilot's flight mode (subscribe :func:`mode_shown` to both)"""
+
+
+@dataclass(slots=True)
+class _CurrentModeFields:
+    custom_mode: int
+    base_mode: int = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+
+
+def mode_shown(endpoint: MavlinkEndpoint, msg: Message) -> ModeSource | None:
+    """The flight mode ``msg`` shows of the target autopilot: its own HEARTBEAT, or its
+    CURRENT_MODE (development.xml: HEARTBEAT's custom_mode word, custom by definition;
+    PX4 sends it on every change, before the next 1 Hz HEARTBEAT). None for anything
+    else: a ground station's or a companion's HEARTBEAT (MAV_TYPE_GCS,
+    MAV_AUTOPILOT_INVALID) carries no mode, even under the vehicle's system id."""
+    if msg.get_type() == "CURRENT_MODE":
+        return _CurrentModeFields(msg.custom_mode) if endpoint.from_target(msg) else None
+    return msg if endpoint.is_target_heartbeat(msg) else None
+
 
 @dataclass(frozen=True, slots=True)
 class ParamProblem:

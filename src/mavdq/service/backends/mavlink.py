@@ -13,10 +13,9 @@ from mavdq.config.schema import ControllerConfig
 from mavdq.control.types import RateSetpoint, Setpoint
 from mavdq.errors import UserError
 from mavdq.link import AutopilotProfile, MavlinkEndpoint, profile_for, request_streams
-from mavdq.link.codec import mavlink
 from mavdq.link.connection import ConnectionSpec
 from mavdq.link.endpoint import ALL_MESSAGES, Message
-from mavdq.link.profiles.base import ParamProblem, is_armed
+from mavdq.link.profiles.base import MODE_MESSAGES, ParamProblem, is_armed, mode_shown
 from mavdq.link.requests import HEARTBEAT_ASKS, HEARTBEAT_LATE, request_message
 from mavdq.preflight import all_go, load_preflight_settings, no_go, run_checks, warnings
 from mavdq.preflight.readiness import estimate_not_ready
@@ -139,23 +138,10 @@ class MavlinkBackend:
             warn=events.status,
         )
 
-        def watch_mode(msg: Message | _ModeOf, _t: float) -> None:
-            if not self.profile.is_offboard_mode(msg):
-                events.taken_over(self.profile.decode_mode(msg))
-
-        def watch_heartbeat(msg: Message, t: float) -> None:
-            """Only the autopilot's own HEARTBEAT shows its mode: a ground station's or a
-            companion's (MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID: no mode at all), even under
-            the vehicle's system id, is no takeover."""
-            if endpoint.is_target_heartbeat(msg):
-                watch_mode(msg, t)
-
-        def watch_current_mode(msg: Message, t: float) -> None:
-            """CURRENT_MODE (development.xml) carries HEARTBEAT's custom_mode word: PX4
-            sends it on every change, so a takeover shows at once, not at the next
-            1 Hz HEARTBEAT."""
-            if endpoint.from_target(msg):
-                watch_mode(_ModeOf(msg), t)
+        def watch_mode(msg: Message, _t: float) -> None:
+            shown = mode_shown(endpoint, msg)
+            if shown is not None and not self.profile.is_offboard_mode(shown):
+                events.taken_over(self.profile.decode_mode(shown))
 
         subscriptions = [
             *watch.subscribe(endpoint),  # first: a reboot stops the loop before it sees one
@@ -166,8 +152,7 @@ class MavlinkBackend:
                 "ODOMETRY",
                 lambda msg, _t: loop.state.on_odometry_reset_counter(msg, msg.reset_counter),
             ),
-            endpoint.subscribe("HEARTBEAT", watch_heartbeat),
-            endpoint.subscribe("CURRENT_MODE", watch_current_mode),
+            *(endpoint.subscribe(name, watch_mode) for name in MODE_MESSAGES),
             endpoint.subscribe(ALL_MESSAGES, rates.on_message),
         ]
         return [subscription.cancel for subscription in subscriptions]
@@ -305,13 +290,3 @@ class MavlinkBackend:
         }
         watch = self._watch.summary() if self._watch is not None else {}
         return {"link": link, "link_watch": watch}
-
-
-class _ModeOf:
-    """A CURRENT_MODE read as the mode fields of a HEARTBEAT (custom mode by definition)."""
-
-    base_mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-
-    def __init__(self, msg: Message) -> None:
-        self.custom_mode: int = msg.custom_mode
-        self.get_srcSystem = msg.get_srcSystem
