@@ -146,6 +146,30 @@ def test_an_early_attitude_waits_and_the_next_tick_flies_it() -> None:
     on_virtual_time(test)
 
 
+@pytest.mark.parametrize("stream_hz", [150.0, 300.0, 1000.0])
+def test_a_stream_faster_than_the_loop_ticks_once_a_period(stream_hz: float) -> None:
+    """The controller is discretised for the period: samples every period / 1.5, / 3 or
+    / 10 still give one tick per period (the half period alone let 150 or 300 Hz tick at
+    150 Hz), and never two within half a period."""
+
+    async def test() -> None:
+        h = Harness()
+        h.loop.start()
+        await h.until(h.now() + PERIOD)
+        first = len(h.sent)
+        start = h.now()
+        for k in range(round(2.0 * stream_hz)):  # two seconds of samples
+            await h.until(start + k / stream_hz)
+            h.sample()
+        times = [t for t, _ in h.sent[first:]]
+        assert h.loop.stats.late_ticks == 0
+        assert (len(times) - 1) / (times[-1] - times[0]) == pytest.approx(1.0 / PERIOD, rel=0.01)
+        assert min(b - a for a, b in itertools.pairwise(times)) >= EARLY_FRACTION * PERIOD
+        h.loop.stop()
+
+    on_virtual_time(test)
+
+
 def test_idle_streams_the_controllers_idle_setpoint_and_flags_streaming() -> None:
     async def test() -> None:
         h = Harness()

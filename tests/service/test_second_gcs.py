@@ -414,6 +414,33 @@ def test_a_radio_loss_is_a_link_loss_while_the_member_keeps_beating(tmp_path: Pa
     assert "mission not completed" not in report["criteria_missed"]
 
 
+@pytest.mark.parametrize("stream_hz", [150.0, 200.0, 300.0])
+def test_a_faster_stream_than_asked_for_still_ticks_at_the_loop_rate(
+    tmp_path: Path, stream_hz: float
+) -> None:
+    """The member asks for ATTITUDE faster than mavdq's loop: the controllers are
+    discretised for the loop's period, so the loop must keep to it (at 300 Hz a tick on
+    every sample half a period after the last ticked at 150 Hz)."""
+
+    def raise_attitude(link: SharedLink, now: float) -> None:
+        link.events["raised"] = now
+        link.command(
+            mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_ATTITUDE, 1e6 / stream_hz
+        )
+
+    flown = _fly(tmp_path, QGC, [(LOWER_AT_S, raise_attitude)], hover_s=8.0)
+    assert flown.autopilot.describe_stream_rates()["ATTITUDE"] == pytest.approx(stream_hz)
+    raised = flown.link.events["raised"]
+    ticks = [t for t in flown.link.setpoints if t > raised + 0.5]
+    window = ticks[-1] - ticks[0]
+    assert window > 4.0
+    rate = (len(ticks) - 1) / window
+    assert rate == pytest.approx(RATE_HZ, rel=0.02), rate
+    spacing = sorted(b - a for a, b in itertools.pairwise(ticks))
+    assert spacing[0] >= 0.5 / RATE_HZ - 1e-6  # never two ticks within half a period
+    assert flown.report["passed"], flown.report["criteria_missed"]
+
+
 def test_a_mode_switched_by_the_member_is_a_takeover_and_nothing_follows_it(
     tmp_path: Path,
 ) -> None:

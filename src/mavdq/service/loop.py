@@ -5,7 +5,14 @@ requested at the loop rate), synchronously in the link's reader: state →
 reference → controller → ``SET_ATTITUDE_TARGET``, with no task switch in between.
 A deadline timer fires it anyway when that sample is late (using the last
 state, counted as a late tick). A tick that computes longer than one period is
-an overrun; none is skipped silently. Python's garbage collection runs just
+an overrun; none is skipped silently.
+
+The ticks keep to a grid of nominal times one period apart, phase-locked to the samples:
+a sample ticks only from ``GRID_LEAD`` periods before the next nominal time on (and at
+least ``EARLY_FRACTION`` of a period after the last tick). The controllers are
+discretised for that period, so a stream faster than the loop rate (another station on
+the link asked for ATTITUDE at 300 Hz) still gives one tick per period, where the half
+period alone let the loop tick at 150 Hz. Python's garbage collection runs just
 after the setpoint left (:class:`IdleCollector`), not in the middle of a tick.
 
 ``latency_ms_*`` in the report (:attr:`LoopStats.latency_ns`) spans the loop's own
@@ -40,7 +47,13 @@ if TYPE_CHECKING:
 DEADLINE_PERIODS = 1.5
 """A tick is due this many periods after the last one even without fresh ATTITUDE."""
 EARLY_FRACTION = 0.5
-"""ATTITUDE that arrives sooner than this fraction of a period after a tick waits."""
+"""ATTITUDE that arrives sooner than this fraction of a period after a tick ticks nothing
+(its state waits for the next tick)."""
+GRID_LEAD = 0.75
+"""A sample ticks no sooner than this many periods before the next tick's nominal time."""
+GRID_LOST = 2.25
+"""A tick this many periods after the last nominal time or later restarts the grid there
+(the telemetry had a gap)."""
 LATENCY_SPAN = (
     "ATTITUDE handed to the control loop (after the link's socket read and parse) -> "
     "SET_ATTITUDE_TARGET handed to the socket"
@@ -175,9 +188,13 @@ class ControlLoop:
         self._loop = asyncio.get_running_loop()
         self._deadline: asyncio.TimerHandle | None = None
         self._last_tick = -math.inf
+        self._nominal = -math.inf
+        """the grid's time of the last tick (module docstring)"""
         self._stream_ticks_needed = max(1, round(0.5 / self.period))
         self._idle = controller.idle_setpoint()
         self._early_s = EARLY_FRACTION * self.period
+        self._grid_open_s = (1.0 - GRID_LEAD) * self.period
+        self._grid_lost_s = GRID_LOST * self.period
         self._overrun_ns = self.period * 1e9
         self._collect = IdleCollector()
 
@@ -188,7 +205,7 @@ class ControlLoop:
         if not self.state.on_attitude(msg, arrival):
             return
         now = self._loop.time()
-        if now - self._last_tick >= self._early_s:
+        if now - self._last_tick >= self._early_s and now >= self._nominal + self._grid_open_s:
             self._tick(now, arrived_ns, late=False)
 
     def on_local_position(self, msg: Message | PositionSample, arrival: float) -> None:
@@ -319,6 +336,10 @@ class ControlLoop:
             stats.first_tick = now
         stats.last_tick = now
         self._last_tick = now
+        if now < self._nominal + self._grid_lost_s:
+            self._nominal += self.period
+        else:
+            self._nominal = now
         if stats.ticks == self._stream_ticks_needed:
             self.streaming.set()
         self._schedule_deadline(now)
