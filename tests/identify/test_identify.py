@@ -327,3 +327,23 @@ def test_a_channel_that_never_moved_is_refused(
     assert main(["identify", "--log", str(tmp_path), "--channels", "yaw", "--out", str(out)]) == 1
     _one_line_error(capsys, "yaw", "never moved")
     assert not out.exists()
+
+
+def test_a_log_whose_excitation_aborted_is_refused_as_the_live_run_refused_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """docs/identify.md: ``--log`` on an identification flight gives the live run's fit. A
+    tilt limit that cuts the doublets short refuses x live; read back from its folder, the
+    same flight must not be fitted as if its hover were the excitation."""
+    config = tmp_path / "abort.yaml"
+    text = X650.read_text().replace("limits: {tilt_deg: 10.0", "limits: {tilt_deg: 3.0")
+    assert "limits: {tilt_deg: 3.0" in text
+    config.write_text(text)
+    live = ["identify", "--config", str(config), "--channels", "x"]
+    assert main([*live, "--log-dir", str(tmp_path / "flights"), "--quiet"]) == 1
+    assert "x: refused: excitation aborted (tilt" in capsys.readouterr().out
+    (folder,) = (tmp_path / "flights").iterdir()
+    out = tmp_path / "fitted.yaml"
+    assert main([*live, "--log", str(folder), "--out", str(out)]) == 1
+    assert "x: refused: excitation aborted (tilt" in capsys.readouterr().out
+    assert not out.exists()

@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from mavdq.cli.common import (
     add_link_options,
@@ -128,8 +128,9 @@ def run(args: argparse.Namespace) -> int:
     if not (series["sp_thrust"] == series["sp_thrust"]).any():
         raise UserError(f"{series.source}: no rate-level setpoints (a torque-level flight?)")
     fits = identify_flight(series, channels, options)
-    if excited is not None:
-        fits = _unfinished_refused(fits, excited)
+    record = _excitation_record(excited) if excited is not None else _recorded_excitation(folder)
+    if record is not None:
+        fits = _unfinished_refused(fits, record)
     return _report_and_write(fits, args, base, series.source)
 
 
@@ -221,6 +222,8 @@ def identification_flight(
         shown.end_progress()
     if not made or not (outcome.log_dir / "flight.csv").is_file():
         raise UserError("the identification flight did not fly (no flight log)")
+    # what ran to its end: `identify --log` on this folder refuses what the live run does
+    outcome.report[EXCITATION_KEY] = _excitation_record(made[0])
     try:
         write_report(outcome, None)  # report.json beside the log, as fly writes it
     except OSError as exc:
@@ -264,23 +267,51 @@ class ExcitationUi:
             self._console.end_progress()
 
 
+EXCITATION_KEY = "excitation"
+"""report.json's record of an identification flight's excitation: ``completed``, the
+(channel, kind) segments that ran to their end, and ``aborted``, why it ended early"""
+
+
+def _excitation_record(excited: ExcitedController) -> dict[str, Any]:
+    return {
+        "completed": sorted([channel, kind] for channel, kind in excited.completed),
+        "aborted": excited.aborted,
+    }
+
+
+def _recorded_excitation(folder: Path) -> dict[str, Any] | None:
+    """The record an identification flight left in its report.json (None: another
+    flight, or no report beside the log: nothing to refuse on)."""
+    import json
+
+    try:
+        report = json.loads((folder / "report.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    record = report.get(EXCITATION_KEY) if isinstance(report, dict) else None
+    return record if isinstance(record, dict) else None
+
+
 def _unfinished_refused(
-    fits: dict[str, ChannelFit], excited: ExcitedController
+    fits: dict[str, ChannelFit], record: dict[str, Any]
 ) -> dict[str, ChannelFit]:
     """A channel whose doublets or multisine did not run to their end (a limit cut them
     short, or the flight ended first: Ctrl-C, a failsafe) is refused, saying so: its data
-    are not the excitation the fit is meant to see."""
+    are not the excitation the fit is meant to see. ``record``: :func:`_excitation_record`,
+    from the live run or from its report.json."""
     from dataclasses import replace
 
+    aborted = record.get("aborted")
     why = (
-        f"excitation aborted ({excited.aborted})"
-        if excited.aborted is not None
+        f"excitation aborted ({aborted})"
+        if aborted is not None
         else "the flight ended before this channel's excitation did"
     )
+    completed = {tuple(entry) for entry in record.get("completed", ())}
     out = dict(fits)
     for name, fit in fits.items():
         channel = name.removesuffix("-b1")
-        done = {kind for ch, kind in excited.completed if ch == channel}
+        done = {kind for ch, kind in completed if ch == channel}
         if done != {"doublets", "multisine"}:
             out[name] = replace(fit, refusal=why)
     return out
