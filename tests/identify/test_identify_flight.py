@@ -161,6 +161,21 @@ def test_the_missions_phases_are_the_schedules_windows() -> None:
     assert build_schedule(settings, ("yaw",), 0.0).segments[0].start_s == 0.0
 
 
+@pytest.mark.parametrize("heading_deg", [90.0, 353.0])
+def test_the_excitation_holds_the_take_off_heading(heading_deg: float) -> None:
+    """A vehicle facing east (or ArduPilot SITL's 353°) keeps its heading: a yaw step to
+    north at the first excitation would be a 90° yaw error, past excitation.limits, and
+    end the excitation before it began."""
+    settings = load_controller_config(X650).excitation
+    assert settings is not None
+    mission, _ = excitation_mission(settings, CHANNELS, str(X650))
+    heading = math.radians(heading_deg)
+    compiled = compile_mission(mission, (0.0, 0.0, 0.0), heading)
+    for k in range(round(compiled.duration / DT) + 1):
+        yaw = compiled.timeline.sample(k * DT)[1].yaw
+        assert math.remainder(yaw - heading, math.tau) == pytest.approx(0.0, abs=1e-12)
+
+
 # --- the flight and the fit -------------------------------------------------------------------
 
 

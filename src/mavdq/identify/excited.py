@@ -181,5 +181,7 @@ def excitation_mission(
 
 
 def _hover(name: str, at: dict[str, float], duration_s: float) -> dict[str, object]:
+    """A phase of the hover, at the take-off's heading (``yaw_deg: None``): a yaw step at
+    the first excitation would put a vehicle facing east 90° off its yaw reference."""
     return {"name": name, "kind": "hover", "at": at, "duration_s": duration_s,
-            "settle_s": 0.0, "transition_s": 0.0}  # fmt: skip
+            "settle_s": 0.0, "transition_s": 0.0, "yaw_deg": None}  # fmt: skip

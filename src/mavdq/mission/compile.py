@@ -45,6 +45,11 @@ def _ned(point: Point, origin: Vec3) -> Vec3:
     return (origin[0] + point.north, origin[1] + point.east, origin[2] - point.height)
 
 
+def _yaw(yaw_deg: float | None, current: float) -> float:
+    """A phase's yaw, rad: the one it names, or None: the heading it starts with."""
+    return current if yaw_deg is None else radians(yaw_deg)
+
+
 def _check_whole(phase: str, move: ShapedMove, key: str) -> None:
     """A phase that ends before its shaped move does would hand the next phase the goal
     while the reference is still on its way: a jump the mission never asked for."""
@@ -91,14 +96,15 @@ def compile_mission(
         if isinstance(phase, HoverPhase):
             goal = _ned(phase.at, origin)
             move = ShapedMove(
-                position, goal, yaw, radians(phase.yaw_deg), phase.transition_s, phase.duration_s
+                position, goal, yaw, _yaw(phase.yaw_deg, yaw), phase.transition_s, phase.duration_s
             )
             _check_whole(name, move, "transition_s")
             add(name, [move], phase.settle_s)
         elif isinstance(phase, StepPhase):
             goal = _ned(phase.to, origin)
             shape = 0.0 if phase.shape == "raw" else phase.shape_s
-            move = ShapedMove(position, goal, yaw, radians(phase.yaw_deg), shape, phase.duration_s)
+            goal_yaw = _yaw(phase.yaw_deg, yaw)
+            move = ShapedMove(position, goal, yaw, goal_yaw, shape, phase.duration_s)
             _check_whole(name, move, "shape_s")
             add(name, [move], phase.settle_s)
         elif isinstance(phase, CirclePhase):
@@ -109,7 +115,7 @@ def compile_mission(
                 radius=phase.radius_m,
                 rate=sign * 2.0 * pi / phase.period_s,
                 ramp_s=phase.ramp_s,
-                yaw=radians(phase.yaw_deg),
+                yaw=_yaw(phase.yaw_deg, yaw),
                 duration=phase.duration_s,
             )
             segments: list[Segment] = []
@@ -134,7 +140,7 @@ def compile_mission(
                 goal = _ned(point, origin)
                 distance = hypot(goal[0] - here[0], goal[1] - here[1], goal[2] - here[2])
                 leg = max(phase.min_leg_s, PEAK_VELOCITY_FACTOR * distance / phase.speed_m_s)
-                goal_yaw = radians(point.yaw_deg)
+                goal_yaw = _yaw(point.yaw_deg, here_yaw)
                 segments.append(ShapedMove(here, goal, here_yaw, goal_yaw, leg, leg + point.hold_s))
                 here, here_yaw = goal, goal_yaw
             add(name, segments, phase.settle_s)

@@ -2,8 +2,9 @@
 
 Positions are given as ``{north, east, height}`` in metres relative to the
 take-off point (height up, as a pilot says it); yaw in degrees at this edge
-only (DESIGN §1). Every phase has a duration and a settle time: the steady-state
-criteria cover each phase after its settle time.
+only (DESIGN §1), from north, or ``null``: the heading the phase (or waypoint) starts
+with, the take-off's own for the first. Every phase has a duration and a settle time:
+the steady-state criteria cover each phase after its settle time.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ class HoverPhase(_Phase):
     kind: Literal["hover"]
     duration_s: PositiveFloat
     at: Point
-    yaw_deg: float = 0.0
+    yaw_deg: float | None = 0.0
     transition_s: NonNegativeFloat = Field(
         default=3.0, description="shaped-move time to reach the point (0 = raw step)"
     )
@@ -47,7 +48,7 @@ class StepPhase(_Phase):
     kind: Literal["step"]
     duration_s: PositiveFloat
     to: Point
-    yaw_deg: float = 0.0
+    yaw_deg: float | None = 0.0
     shape: Literal["smooth", "raw"] = "smooth"
     shape_s: PositiveFloat = 2.0
 
@@ -62,12 +63,12 @@ class CirclePhase(_Phase):
     period_s: PositiveFloat
     direction: Literal["clockwise", "counterclockwise"] = "clockwise"
     ramp_s: NonNegativeFloat = Field(default=4.0, description="angular-rate ramp-up time")
-    yaw_deg: float = 0.0
+    yaw_deg: float | None = 0.0
     transition_s: NonNegativeFloat = 3.0
 
 
 class Waypoint(Point):
-    yaw_deg: float = 0.0
+    yaw_deg: float | None = 0.0
     hold_s: NonNegativeFloat = 0.0
 
 

@@ -1,0 +1,55 @@
+"""A mission's phases compiled into the reference timeline: the yaw a phase names."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from mavdq.mission import compile_mission
+from mavdq.mission.schema import Mission
+
+EAST = math.radians(90.0)
+
+
+def _mission(*phases: dict[str, object]) -> Mission:
+    return Mission.model_validate(
+        {
+            "name": "yaw",
+            "config": "x650",
+            "takeoff": {"height_m": 1.0, "duration_s": 2.0, "settle_s": 1.0},
+            "phases": list(phases),
+            "criteria": {"steady_max_abs": {}},
+        }
+    )
+
+
+def _hover(yaw_deg: float | None, **extra: object) -> dict[str, object]:
+    at = {"north": 0.0, "east": 0.0, "height": 1.0}
+    return {"kind": "hover", "at": at, "duration_s": 4.0, "settle_s": 1.0, "yaw_deg": yaw_deg,
+            **extra}  # fmt: skip
+
+
+def _yaws(mission: Mission, yaw0: float) -> list[float]:
+    compiled = compile_mission(mission, (0.0, 0.0, 0.0), yaw0)
+    steps = round(compiled.duration / 0.01)
+    return [compiled.timeline.sample(k * 0.01)[1].yaw for k in range(steps + 1)]
+
+
+def test_a_phase_without_a_yaw_keeps_the_heading_it_starts_with() -> None:
+    """``yaw_deg: null``: the take-off's heading, kept through the phase; a named yaw is
+    from north, as before."""
+    kept = _yaws(_mission(_hover(None, transition_s=0.0)), EAST)
+    assert all(yaw == pytest.approx(EAST) for yaw in kept)
+    turned = _yaws(_mission(_hover(0.0)), EAST)
+    assert turned[0] == pytest.approx(EAST) and turned[-1] == pytest.approx(0.0)
+
+
+def test_a_waypoint_without_a_yaw_keeps_the_previous_ones() -> None:
+    points = [
+        {"north": 1.0, "east": 0.0, "height": 1.0, "yaw_deg": 45.0},
+        {"north": 1.0, "east": 1.0, "height": 1.0, "yaw_deg": None},
+    ]
+    phase = {"kind": "waypoints", "points": points, "speed_m_s": 0.5, "settle_s": 0.0}
+    yaws = _yaws(_mission(phase), 0.0)
+    assert yaws[-1] == pytest.approx(math.radians(45.0))
