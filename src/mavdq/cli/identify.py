@@ -338,7 +338,7 @@ def _report_and_write(
             print(f"mavdq: identify: {fit.channel}: {fit.refusal}; keeping the config's b1",
                   file=sys.stderr)  # fmt: skip
     if args.out is not None:
-        text = config_text(base, model_values(fits), header(fits, source, base))
+        text = config_text(base, model_values(fits), header(fits, source, base), args.out)
         text = re.sub(r"^name: .*$", f"name: {args.out.stem}", text, count=1, flags=re.MULTILINE)
         args.out.parent.mkdir(parents=True, exist_ok=True)
         # Beside the target (relative paths resolve alike), checked, then moved into

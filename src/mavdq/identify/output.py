@@ -5,14 +5,17 @@ the result must still load and have Hurwitz ``A_iH``; the caller checks that."""
 
 from __future__ import annotations
 
+import copy
+import os
 import re
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from mavdq.config.loader import read_config_mapping
+from mavdq.config.loader import parse_yaml, read_config_mapping, read_yaml_mapping
 from mavdq.identify.fit import ChannelFit
+from mavdq.tune.write import edit_lines
 
 ModelValues = dict[str, dict[str, float]]
 """channel -> model key -> new value (``tau``, ``b1``, ``hover_thrust``, ``delay_s``)"""
@@ -67,9 +70,9 @@ def _replace_in_text(text: str, values: ModelValues) -> str | None:
         line = lines[i]
         if line.strip() and not line.startswith(" ") and not line.startswith("#"):
             break  # the next top-level key
-        m = re.match(r"^  (\w+):\s*$", line)
-        if m:
-            current = m.group(1)
+        m = re.match(r"^  (\w+):", line)
+        if m:  # a channel's own line (with a comment, or a flow mapping: then no model line)
+            current = m.group(1) if re.match(r"^  \w+:\s*(#.*)?$", line) else None
             continue
         if current in values and re.match(r"^\s+model:\s*\{", line):
             for key, value in values[current].items():
@@ -84,13 +87,30 @@ def _replace_in_text(text: str, values: ModelValues) -> str | None:
     return "".join(lines) if done == set(values) else None
 
 
-def config_text(base: Path, values: ModelValues, comments: str) -> str:
-    """The new config: ``base``'s own text with the values replaced where it spells the
-    models out, else its resolved mapping (``extends:`` merged) written out in full."""
+def config_text(base: Path, values: ModelValues, comments: str, out: Path) -> str:
+    """The new config for ``out``: ``base``'s own text with the values replaced where it
+    spells the models out (and checked: parsed again, it must be ``base`` with exactly
+    those values changed), else its resolved mapping (``extends:`` merged) written out
+    in full. An ``extends:`` path is rewritten relative to ``out``'s folder."""
     text = base.read_text(encoding="utf-8")
-    replaced = _replace_in_text(text, values)
+    raw = read_yaml_mapping(base)
+    expected = copy.deepcopy(raw)
+    parent = raw.get("extends")
+    if isinstance(parent, str):
+        moved = os.path.relpath((base.parent / parent).resolve(), out.resolve().parent)
+        expected["extends"] = moved
+        text, found = edit_lines(text, {("extends",): moved})
+        if found != {("extends",)}:
+            text = ""  # not on a line of its own: regenerate
+    replaced = _replace_in_text(text, values) if text else None
     if replaced is not None:
-        return comments + replaced
+        try:
+            for ch, new in values.items():
+                expected["channels"][ch]["model"].update(new)
+            if parse_yaml(replaced) == expected:
+                return comments + replaced
+        except (KeyError, TypeError, AttributeError, yaml.YAMLError):
+            pass  # the models are not spelled out as the text seemed to say
     data: dict[str, Any] = read_config_mapping(base)
     for ch, new in values.items():
         data["channels"][ch]["model"].update(new)
