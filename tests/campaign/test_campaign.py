@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from pathlib import Path
 
 import pytest
@@ -189,3 +190,39 @@ def test_a_stopped_local_campaign_hands_on_every_flight_that_finished(tmp_path: 
         run_local(plan, specs, workers=2, on_row=on_row)
     # The other worker's flight at least, and the one queued behind each (call queue).
     assert len(seen) >= 2 and len(set(seen)) == len(seen) < len(specs), seen
+
+
+@pytest.mark.realtime  # a Dask cluster: processes and loopback sockets
+def test_a_stopped_cluster_campaign_hands_on_every_flight_that_finished(tmp_path: Path) -> None:
+    """Ctrl-C as the first row arrives, once the cluster has flown every flight: each one
+    that finished reaches ``on_row`` (cancelling first marked them all cancelled)."""
+    from distributed import Client, LocalCluster
+
+    plan = _plan(tmp_path, ("paper",), ("calm",), tuple(range(3)))
+    specs = plan.flights()
+    seen: list[int] = []
+    with LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+        scheduler_port=0, dashboard_address=None,
+    ) as cluster, Client(cluster.scheduler_address) as watcher:  # fmt: skip
+
+        def flown() -> int:
+            """flights whose result the cluster holds (not the scattered plan)"""
+            return int(watcher.run_on_scheduler(
+                lambda dask_scheduler: sum(
+                    t.state == "memory" and "fly_one" in str(key)
+                    for key, t in dask_scheduler.tasks.items()
+                )
+            ))  # fmt: skip
+
+        def on_row(index: int, row: Row) -> None:
+            seen.append(index)
+            if len(seen) == 1:
+                deadline = time.monotonic() + 120.0
+                while flown() < len(specs) and time.monotonic() < deadline:
+                    time.sleep(0.1)
+                raise KeyboardInterrupt
+
+        with pytest.raises(KeyboardInterrupt):
+            run_cluster(plan, specs, address=cluster.scheduler_address, on_row=on_row)
+    assert sorted(seen) == list(range(len(specs))), seen

@@ -81,3 +81,46 @@ def test_compare_names_every_registered_controller_and_from_refuses_flying_optio
     assert main(["compare", "hover", "--controllers", "x", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert all(name in err for name in CONTROLLERS)
+
+
+def _stopped_campaign(folder: Path, *, error: str = "") -> None:
+    """What Ctrl-C leaves: 3 of 8 planned flights, ``run.complete`` false (rows made up)."""
+    from mavdq.campaign.plan import FlightSpec
+    from mavdq.campaign.run import failed_row, report_row
+
+    report = {
+        "passed": True, "duration_s": 7.0, "failsafes": [], "criteria_missed": [],
+        "loop": {"ticks": 1, "late_ticks": 0, "stale_ticks": 0},
+        "axes_true": {"x": {"rms": 0.01, "max_abs": 0.02, "steady_max_abs": 0.02}},
+    }  # fmt: skip
+    rows = [report_row(FlightSpec("hover", "paper", "wind", s), report) for s in (0, 1)]
+    rows.append(report_row(FlightSpec("hover", "cascade", "wind", 0), report))
+    if error:
+        rows[-1] = failed_row(FlightSpec("hover", "cascade", "wind", 0), error)
+    plan = {"missions": {"hover": "missions/hover.yaml"}, "controllers": ["paper", "cascade"],
+            "scenarios": ["wind"], "seeds": [0, 1, 2, 3]}  # fmt: skip
+    run = {"flights": 3, "planned": 8, "complete": False}
+    files.write(folder, files.Campaign(rows, plan, run))
+
+
+def test_a_stopped_campaign_read_back_says_what_it_lacks(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    _stopped_campaign(tmp_path)
+    assert main(["compare", "--from", str(tmp_path)]) == 0
+    captured = capsys.readouterr()
+    assert "an incomplete campaign: 3 of 8 planned flights (stopped)" in captured.err
+    assert "hover · paper · wind (2 seeds), hover · cascade · wind (3 seeds)" in captured.err
+    assert "the means are over different numbers of flights: paper 2, cascade 1" in " ".join(
+        captured.out.split()
+    )
+    assert main(["report", str(tmp_path), "--out", str(tmp_path / "figures")]) == 0
+    assert "an incomplete campaign" in capsys.readouterr().err
+
+
+def test_a_campaign_read_back_with_failed_flights_exits_1_as_its_run_did(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    _stopped_campaign(tmp_path, error="RuntimeError: boom")
+    assert main(["compare", "--from", str(tmp_path)]) == 1
+    assert "flights that failed to fly: cascade 1" in " ".join(capsys.readouterr().out.split())

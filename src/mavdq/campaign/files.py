@@ -36,6 +36,31 @@ class Campaign:
     """workers or cluster, wall time, mavdq version"""
 
 
+def incomplete(campaign: Campaign) -> str:
+    """What a campaign stopped before its end lacks, in one line ("" when it is whole):
+    ``mavdq compare`` keeps the flights flown before a Ctrl-C, with ``run.complete``
+    false, and a table of them alone would read as the whole campaign."""
+    if campaign.run.get("complete", True) is not False:
+        return ""
+    plan = campaign.plan
+    flown = {(r["mission"], r["controller"], r["scenario"], r["seed"]) for r in campaign.rows}
+    missing: dict[tuple[str, str, str], int] = {}
+    for mission in plan.get("missions", {}):
+        for controller in plan.get("controllers", ()):
+            for scenario in plan.get("scenarios", ()):
+                for seed in plan.get("seeds", ()):
+                    if (mission, controller, scenario, seed) not in flown:
+                        key = (mission, controller, scenario)
+                        missing[key] = missing.get(key, 0) + 1
+    planned = campaign.run.get("planned", "?")
+    text = f"an incomplete campaign: {len(campaign.rows)} of {planned} planned flights (stopped)"
+    if missing:
+        text += "; not flown: " + ", ".join(
+            f"{m} · {c} · {s} ({n} seed{'s' if n != 1 else ''})" for (m, c, s), n in missing.items()
+        )
+    return text
+
+
 def is_campaign(folder: Path) -> bool:
     """A folder ``mavdq compare --out`` wrote."""
     return (folder / JSON_NAME).is_file() or (folder / CSV_NAME).is_file()

@@ -120,9 +120,11 @@ def run_cluster(
             for future in distributed.as_completed(futures):
                 _arrived(rows, index[future.key], future.result(), on_row)
         except BaseException:
-            client.cancel(futures)
-            _late(rows, zip(futures, range(len(futures)), strict=True), on_row,
-                  lambda f: f.status == "finished")  # fmt: skip
+            # The finished ones first: cancelling marks every future it is given as
+            # cancelled, finished or not, and their rows could no longer be fetched.
+            finished = [(f, i) for i, f in enumerate(futures) if f.status == "finished"]
+            client.cancel([f for f in futures if f.status != "finished"])
+            _late(rows, finished, on_row, lambda f: True)
             raise
     return _complete(rows)
 

@@ -184,6 +184,11 @@ def _margins(group: Group, axis: str, controller: str) -> str:
 def _caption(group: Group) -> str:
     passed = ", ".join(f"{c} {p}/{n}" for c, (p, n) in group.passed.items())
     text = f"passed (the flights' own verdicts, on the estimate): {passed}"
+    flights = {c: n for c, (_, n) in group.passed.items()}
+    if len(set(flights.values())) > 1:
+        text += "; the means are over different numbers of flights: " + ", ".join(
+            f"{c} {n}" for c, n in flights.items()
+        )
     raised = {c: n for c, n in group.errors.items() if n}
     if raised:
         text += "; flights that failed to fly: " + ", ".join(f"{c} {n}" for c, n in raised.items())

@@ -318,7 +318,10 @@ def run(args: argparse.Namespace) -> int:
     if args.from_dir is not None:
         campaign = files.read(args.from_dir)
         render(aggregate(campaign.rows, errors), table_console(), errors)
-        return 0
+        missing = files.incomplete(campaign)
+        if missing:
+            print(f"mavdq: compare: {args.from_dir}: {missing}", file=sys.stderr)
+        return 1 if any(row["error"] for row in campaign.rows) else 0
     plan = build_plan(args)
     out = _out_dir(args)
     campaign = fly_campaign(args, plan, out)

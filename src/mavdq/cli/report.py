@@ -10,6 +10,7 @@ controller and scenario. Exit codes: 0 written, 2 bad input.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -58,7 +59,11 @@ def run(args: argparse.Namespace) -> int:
         elif files.is_campaign(folder):
             from mavdq.plots.campaign import draw_campaign
 
-            paths = draw_campaign(files.read(folder), out, show=args.show)
+            campaign = files.read(folder)
+            missing = files.incomplete(campaign)
+            if missing:
+                print(f"mavdq: report: {folder}: {missing}", file=sys.stderr)
+            paths = draw_campaign(campaign, out, show=args.show)
         else:
             raise UserError(
                 f"{folder}: neither a flight folder (flight.csv) nor a campaign folder "
