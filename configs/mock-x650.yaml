@@ -108,11 +108,11 @@ scenarios:
     gust: {start_s: 12.0, duration_s: 1.5, peak_force_ned_n: [0.0, 3.0, 0.0]}
 
   turbulence:
-    description: Dryden-style turbulence, moderate, 5 m/s mean wind
+    description: Dryden-style turbulence, moderate, carried past at 5 m/s (no steady wind; that is `wind`)
     turbulence:
       sigma_m_s: [1.5, 1.5, 0.7]
       length_scale_m: [30.0, 30.0, 10.0]
-      mean_wind_m_s: 5.0
+      mean_wind_m_s: 5.0  # sets the gusts' time scale (L / V): no steady wind is applied
 
   mass_error:
     description: payload 20 % heavier, inertia 15 % larger than the nominal model
@@ -184,7 +184,7 @@ scenarios:
     turbulence:
       sigma_m_s: [1.5, 1.5, 0.7]
       length_scale_m: [30.0, 30.0, 10.0]
-      mean_wind_m_s: 5.0
+      mean_wind_m_s: 5.0  # sets the gusts' time scale (L / V): no steady wind is applied
     model_error: {mass_factor: 1.2, inertia_factor: [1.15, 1.15, 1.15]}
     motor_efficiency: [0.85, 1.0, 1.0, 1.0]
     estimator:
