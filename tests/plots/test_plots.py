@@ -135,3 +135,39 @@ def test_the_inputs_axes_name_what_each_level_logs() -> None:
     units = _input_units(torque)
     assert "N" not in "".join(units.values())
     assert units["x"] == "θ_ch'' = b₂ u" and units["z"] == "ξ_z'' = b_z u"
+
+
+def test_yaw_is_drawn_on_its_references_branch() -> None:
+    """The waypoints mission turns from 180° to 270°: its reference is logged unwrapped,
+    the estimate wrapped to ±180°. A vehicle 1° behind a 270° reference is drawn at 269°,
+    not a turn away; before the mission (no reference) as logged."""
+    import numpy as np
+
+    from mavdq.plots.flight import yaw_on_reference_branch
+
+    ref = np.array([math.nan, 180.0, 270.0, 270.0, -30.0])
+    yaw = np.array([5.0, -179.0, -91.0, 179.0, 330.0])
+    drawn = yaw_on_reference_branch(yaw, ref)
+    assert drawn == pytest.approx([5.0, 181.0, 269.0, 179.0, -30.0])
+
+
+def test_the_attitude_figure_draws_yaw_on_the_references_branch(tmp_path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from mavdq.plots.flight import FlightLog, _attitude
+
+    t = np.array([0.0, 1.0, 2.0])
+    turn = np.radians([270.0, 270.0, 270.0])
+    behind = np.radians([-91.0, -91.0, -91.0])  # 269° wrapped to ±180°
+    columns = {"mission_t": t, "roll": t * 0, "pitch": t * 0, "yaw": behind,
+               "ref_yaw": turn, "true_yaw": behind}  # fmt: skip
+    figure = _attitude(plt, FlightLog(tmp_path, columns, ["hold"] * 3))
+    estimate, truth, reference = figure.axes[2].lines[:3]
+    assert list(estimate.get_ydata()) == pytest.approx([269.0] * 3)
+    assert list(truth.get_ydata()) == pytest.approx([269.0] * 3)
+    assert list(reference.get_ydata()) == pytest.approx([270.0] * 3)
+    plt.close(figure)

@@ -232,6 +232,16 @@ def _signal(log: FlightLog, name: str) -> NDArray[np.float64]:
     return column
 
 
+def yaw_on_reference_branch(
+    yaw_deg: NDArray[np.float64], ref_deg: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """A yaw, degrees, drawn within ±180° of its reference: the reference is not wrapped
+    (a turn from 180° to 270° stays continuous), the estimate is, and drawn as logged a
+    vehicle on its reference would show a full turn away from it."""
+    wrapped = ref_deg + (yaw_deg - ref_deg + 180.0) % 360.0 - 180.0
+    return np.where(np.isfinite(ref_deg), wrapped, yaw_deg)
+
+
 def _positions(plt: Any, log: FlightLog) -> Figure:
     figure: Figure = plt.figure(figsize=(13, 8.5), layout="constrained")
     grid = figure.add_gridspec(3, 2, width_ratios=(3.0, 1.35))
@@ -335,14 +345,17 @@ def _attitude(plt: Any, log: FlightLog) -> Figure:
     axes = figure.subplots(3, 1, sharex=True)
     for k, (ax, name) in enumerate(zip(axes, ("roll", "pitch", "yaw"), strict=True)):
         _shade(ax, log, labels=k == 0)
-        ax.plot(log.t, _signal(log, name), color=LINE["estimate"], lw=1.0, label="estimate")
+        ref = _signal(log, "ref_yaw")
+        angle = _signal(log, name)
+        if name == "yaw":
+            angle = yaw_on_reference_branch(angle, ref)
+        ax.plot(log.t, angle, color=LINE["estimate"], lw=1.0, label="estimate")
         if name == "yaw":
             if log.has("true_yaw"):
-                ax.plot(log.t, _signal(log, "true_yaw"), color=LINE["truth"], lw=1.0,
-                        label="truth")  # fmt: skip
-            ax.plot(log.t, _signal(log, "ref_yaw"), color=LINE["reference"], lw=1.0, ls="--",
-                    label="reference")  # fmt: skip
-            _bands(ax, log, _signal(log, "ref_yaw"), log.bound("yaw"))
+                truth = yaw_on_reference_branch(_signal(log, "true_yaw"), ref)
+                ax.plot(log.t, truth, color=LINE["truth"], lw=1.0, label="truth")
+            ax.plot(log.t, ref, color=LINE["reference"], lw=1.0, ls="--", label="reference")
+            _bands(ax, log, ref, log.bound("yaw"))
             ax.legend(loc="upper right", fontsize=8)
         ax.set_ylabel(f"{name} (°)")
         ax.grid(True, alpha=0.3)
