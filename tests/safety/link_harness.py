@@ -31,6 +31,7 @@ MOCK_AUTOPILOT = REPO / "configs" / "mock-autopilot.yaml"
 GCS2 = 254  # a second ground station (QGroundControl, a pilot's tablet) on the same link
 WATCHDOG_RESET = (42.0, 24.0, 71.0, 93.0)  # ArduPilot's watchdog test: the board resets
 PX4_HOLD = (4 << 16) | (3 << 24)  # AUTO.LOITER in HEARTBEAT.custom_mode (px4_custom_mode.h)
+PX4_POSCTL = 3 << 16  # POSCTL: the offboard-loss fallback of COM_OBL_RC_ACT 0 (the default)
 PX4_OFFBOARD = 6 << 16  # OFFBOARD (main mode 6, no sub mode)
 
 

@@ -23,6 +23,7 @@ from link_harness import (
     GCS2,
     PX4_HOLD,
     PX4_OFFBOARD,
+    PX4_POSCTL,
     REPO,
     WATCHDOG_RESET,
     ScriptedLink,
@@ -41,6 +42,7 @@ from link_harness import (
 from pymavlink.dialects.v20 import all as mavlink
 
 from mavdq.config import load_controller_config
+from mavdq.errors import UserError
 from mavdq.mission import load_mission
 from mavdq.service.flight import FlightPlan
 from mavdq.service.runner import LinkChoice, fly
@@ -459,6 +461,7 @@ def _fly_lockstep(
     autopilot: str = "px4",
     hover_s: float = 8.0,
     height_m: float = 0.6,
+    set_params: bool = True,
 ) -> tuple[dict, ScriptedLink, list]:
     mission_path = write_hover(tmp_path, hover_s=hover_s, height_m=height_m)
     mission = load_mission(mission_path)
@@ -470,7 +473,7 @@ def _fly_lockstep(
         log_dir=tmp_path / "log",
         arm_allowed=True,
         builtin_mock=True,
-        set_params=True,
+        set_params=set_params,
         resume=resume,
     )
     links: list[ScriptedLink] = []
@@ -513,12 +516,22 @@ def test_link_loss_stops_commanding_and_ends_the_flight(tmp_path: Path) -> None:
         (m.command, m.param1) == (mavlink.MAV_CMD_REQUEST_MESSAGE, HEARTBEAT) for m in late
     )
     assert all(m._timestamp <= setpoints[-1] for m in late)
-    # The mock's own failsafe took over: PX4 left OFFBOARD for its Hold fallback.
-    assert link.monitor.custom_mode == PX4_HOLD and link.monitor.armed
+    # The mock's own failsafe took over: PX4 left OFFBOARD for its Position fallback
+    # (COM_OBL_RC_ACT 0, the default).
+    assert link.monitor.custom_mode == PX4_POSCTL and link.monitor.armed
+
+
+def test_resume_on_px4_needs_its_hold_fallback_or_set_params(tmp_path: Path) -> None:
+    """COM_OBL_RC_ACT's default, Position, falls back to POSCTL, which looks exactly like
+    a pilot's: --resume would never resume. Refused before arming, with the fix."""
+    with pytest.raises(UserError, match=r"--resume: COM_OBL_RC_ACT is 0.*COM_OBL_RC_ACT=5"):
+        _fly_lockstep(tmp_path, [], resume=True, set_params=False)
 
 
 def test_resume_re_enters_offboard_when_the_link_returns(tmp_path: Path) -> None:
-    report, link, _ = _fly_lockstep(tmp_path, [(3.0, _cut(5.0))], resume=True)
+    report, link, messages = _fly_lockstep(tmp_path, [(3.0, _cut(5.0))], resume=True)
+    asked = [m for m in messages if m.get_type() == "PARAM_SET" and from_mavdq(m)]
+    assert "COM_OBL_RC_ACT" in {m.param_id for m in asked}  # --set-params set Hold
     assert _has(report, "link lost") and _has(report, "link returned after 5.0 s: re-entered")
     assert report["link_watch"] == {**report["link_watch"], "losses": 1, "resumes": 1}
     assert "mission not completed" not in report["criteria_missed"]
@@ -808,7 +821,7 @@ def test_a_5_s_cut_hands_the_vehicle_to_the_px4_fallback(tmp_path: Path) -> None
     assert all((m.command, m.param1) == (mavlink.MAV_CMD_REQUEST_MESSAGE, HEARTBEAT) for m in late)
     assert mavlink.MAV_CMD_NAV_LAND not in relay.monitor.commands
     time.sleep(0.3)  # the cut is over by now (mavdq ends 2-3 s into it)
-    wait_for(lambda: relay.monitor.custom_mode == PX4_HOLD, 5.0, "PX4's Hold fallback")
+    wait_for(lambda: relay.monitor.custom_mode == PX4_POSCTL, 5.0, "PX4's Position fallback")
     assert relay.monitor.armed  # holding in the air: the autopilot's failsafe has it
 
 

@@ -189,9 +189,26 @@ def test_body_rate_setpoints_turn_the_vehicle_the_right_way() -> None:
     assert attitude[-1].yawspeed > 0.1  # positive r yaws clockwise seen from above (NED)
 
 
-def test_offboard_loss_falls_back_to_hold_after_com_of_loss_t() -> None:
+@pytest.mark.parametrize(
+    ("action", "mode", "custom_mode"),
+    [
+        # PX4 1.15 failsafe.cpp fromOffboardLossActParam: 0 Position (the default) is
+        # POSCTL, flown without RC on centred sticks; 5 is Hold (AUTO.LOITER)
+        pytest.param(None, "POSCTL", 3 << 16, id="default-position"),
+        pytest.param(5, "HOLD", (3 << 24) | (4 << 16), id="5-hold"),
+    ],
+)
+def test_offboard_loss_falls_back_after_com_of_loss_t_and_holds(
+    action: int | None, mode: str, custom_mode: int
+) -> None:
     client, autopilot = make_px4(estimator_ready_s=0.2)
     client.run(0.3)
+    if action is not None:
+        client.send(
+            client.mav.param_set_encode(
+                1, 1, b"COM_OBL_RC_ACT", _bytewise_int(action), R.MAV_PARAM_TYPE_INT32
+            )
+        )
     _fly_offboard(client)
     loss_t = autopilot.params.get("COM_OF_LOSS_T")
     stopped = client.mock.now
@@ -202,10 +219,10 @@ def test_offboard_loss_falls_back_to_hold_after_com_of_loss_t() -> None:
         if t >= stopped and m.get_type() == "STATUSTEXT" and "offboard" in m.text.lower()
     ]
     assert failsafe and loss_t - 0.05 <= failsafe[0] - stopped <= loss_t + 0.05
-    assert autopilot.mode_name() == "HOLD"  # COM_OBL_RC_ACT 0 (Position) without RC: hold
+    assert autopilot.mode_name() == mode
     assert autopilot.armed and not autopilot.landed()
     hb = of_type(client.run(1.1), "HEARTBEAT")[-1]
-    assert hb.custom_mode == (3 << 24) | (4 << 16)
+    assert hb.custom_mode == custom_mode
     # and it holds: height stays within a metre over the next seconds
     heights = [-m.z for m in of_type(client.run(3.0), "LOCAL_POSITION_NED")]
     assert max(heights[-30:]) - min(heights[-30:]) < 1.0

@@ -64,8 +64,9 @@ class FlightBackend(Protocol):
         """Wait for the autopilot (``link.target_timeout_s``); LinkError when none comes."""
         ...
 
-    async def param_problems(self) -> list[ParamProblem]:
-        """The autopilot parameters mavdq cannot fly with, each with the value that fixes it."""
+    async def param_problems(self, resume: bool = False) -> list[ParamProblem]:
+        """The autopilot parameters mavdq cannot fly with, each with the value that fixes it
+        (``resume``: and those that would keep ``--resume`` from resuming)."""
         ...
 
     async def fix_params(self, problems: list[ParamProblem]) -> None: ...

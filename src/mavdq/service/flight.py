@@ -215,7 +215,7 @@ class Flight:
             asked = [ParamProblem(n, math.nan, v, "--set-param") for n, v in self.plan.param_sets]
             self.ui.status("setting " + ", ".join(f"{p.name}={p.fix_value:g}" for p in asked))
             await self.backend.fix_params(asked)
-        problems = await self.backend.param_problems()
+        problems = await self.backend.param_problems(resume=self.plan.resume)
         if not problems:
             return
         if not self.plan.set_params:

@@ -20,7 +20,8 @@ mid-flight, mavdq stops commanding and lets the autopilot's own failsafe act.
 * **Return**: the next HEARTBEAT after a loss. Without ``--resume`` the flight ended at
   the loss. With it, :func:`resume` re-enters offboard only if the vehicle is armed,
   airborne and in a mode the link loss explains: still the offboard mode, PX4's Hold
-  (COM_OBL_RC_ACT = 5, and the mock's no-RC fallback) or ArduPilot's GUIDED after
+  (COM_OBL_RC_ACT = 5: ``--resume`` refuses to fly with another, and ``--set-params``
+  sets it) or ArduPilot's GUIDED after
   GUID_TIMEOUT. Any other mode means someone else has the vehicle (a pilot's POSCTL
   looks exactly like PX4's Position fallback, so that one is never resumed), and mavdq
   never switches it back.

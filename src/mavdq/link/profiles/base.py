@@ -190,6 +190,11 @@ class AutopilotProfile(ABC):
     async def check_params(self, endpoint: MavlinkEndpoint) -> list[ParamProblem]:
         """Every parameter that would make mavdq fly wrongly, with its fix."""
 
+    async def resume_problems(self, endpoint: MavlinkEndpoint) -> list[ParamProblem]:
+        """The parameters that would keep ``--resume`` from ever resuming, with their fix
+        (none by default: the autopilot's link-loss mode is one mavdq resumes from)."""
+        return []
+
     async def fix_params(self, endpoint: MavlinkEndpoint, problems: Sequence[ParamProblem]) -> None:
         """Set each problem's ``fix_value`` (what ``--set-params`` does)."""
         client = self.params(endpoint)

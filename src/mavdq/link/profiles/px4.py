@@ -126,8 +126,31 @@ class Px4Profile(AutopilotProfile):
         problem = offboard_loss_problem(value, self.settings)
         return [] if problem is None else [problem]
 
+    async def resume_problems(self, endpoint: MavlinkEndpoint) -> list[ParamProblem]:
+        """COM_OBL_RC_ACT must be 5 (Hold). Its default, 0, falls back to POSCTL (PX4
+        failsafe.cpp ``fromOffboardLossActParam``), which looks exactly like a pilot's
+        POSCTL, so mavdq never resumes from it (mavdq.service.link_watch); Return and Land
+        are the autopilot's own way home."""
+        value = int((await self.params(endpoint).get(COM_OBL_RC_ACT)).value)
+        if value == OFFBOARD_LOSS_HOLD:
+            return []
+        return [
+            ParamProblem(
+                COM_OBL_RC_ACT,
+                value,
+                OFFBOARD_LOSS_HOLD,
+                f"--resume: COM_OBL_RC_ACT is {value}, and after a link loss PX4 would not "
+                "be in a mode mavdq resumes from (its Position fallback looks like a "
+                f"pilot's POSCTL): set COM_OBL_RC_ACT={OFFBOARD_LOSS_HOLD} (Hold) or pass "
+                "--set-params",
+            )
+        ]
+
 
 COM_OF_LOSS_T = "COM_OF_LOSS_T"
+COM_OBL_RC_ACT = "COM_OBL_RC_ACT"
+OFFBOARD_LOSS_HOLD = 5
+"""COM_OBL_RC_ACT's Hold (PX4 commander_params.c): the link-loss mode --resume resumes from"""
 
 
 def offboard_loss_problem(value: float, settings: LinkSettings) -> ParamProblem | None:

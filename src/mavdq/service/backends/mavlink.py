@@ -75,8 +75,11 @@ class MavlinkBackend:
         self.tilt_compensation_by_controller = profile.tilt_compensation_by_controller
         return Target(target.system, target.component, profile.name)
 
-    async def param_problems(self) -> list[ParamProblem]:
-        return await self.profile.check_params(self.endpoint)
+    async def param_problems(self, resume: bool = False) -> list[ParamProblem]:
+        problems = await self.profile.check_params(self.endpoint)
+        if resume:
+            problems += await self.profile.resume_problems(self.endpoint)
+        return problems
 
     async def fix_params(self, problems: list[ParamProblem]) -> None:
         await self.profile.fix_params(self.endpoint, problems)

@@ -143,8 +143,9 @@ class MavsdkBackend:
         vehicle.require_px4()
         return Target(vehicle.system_id, None, Px4Profile.name)
 
-    async def param_problems(self) -> list[ParamProblem]:
-        """COM_OF_LOSS_T within ``link.px4`` bounds: the rule the PX4 profile applies."""
+    async def param_problems(self, resume: bool = False) -> list[ParamProblem]:
+        """COM_OF_LOSS_T within ``link.px4`` bounds: the rule the PX4 profile applies
+        (``--resume`` is refused on this backend before it connects)."""
         value = await self.vehicle.get_param_float(COM_OF_LOSS_T)
         problem = offboard_loss_problem(value, self.config.link)
         return [] if problem is None else [problem]

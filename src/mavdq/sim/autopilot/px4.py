@@ -18,11 +18,15 @@ Sources (PX4-Autopilot):
   ignored thrust (THROTTLE_IGNORE) is zero: the setpoint is zero-initialised and its
   thrust filled only when given).
 
-Simplification, said plainly: the mock has no RC. Modes that need manual control
-(MANUAL, ALTCTL, POSCTL, ACRO, STABILIZED) are refused, and COM_OBL_RC_ACT values that
-fall back to them (0 Position, 1 Altitude, 2 Stabilized) hold position (AUTO.LOITER),
-where real PX4 would continue through its RC-loss failsafe. PX4's COM_FAIL_ACT_T hold
-delay before Return/Land is not modelled. The mock boots in AUTO.LOITER ("Hold").
+Simplification, said plainly: the mock has no RC. A ground station cannot switch to the
+modes that need manual control (MANUAL, ALTCTL, POSCTL, ACRO, STABILIZED). The offboard
+loss fallback enters them as PX4 1.15 does (failsafe.cpp ``fromOffboardLossActParam``:
+COM_OBL_RC_ACT 0 Position, the default, is POSCTL, 1 ALTCTL, 2 STABILIZED; manual control
+already absent at arming is no RC-loss failsafe, DESIGN §7), flown with centred sticks:
+POSCTL holds the position, ALTCTL and STABILIZED level the vehicle and hold its height
+(real STABILIZED would have no throttle). PX4 1.17 and later carry out NAV_RCL_ACT there
+instead when there is no manual control. PX4's COM_FAIL_ACT_T hold delay before
+Return/Land is not modelled. The mock boots in AUTO.LOITER ("Hold").
 """
 
 from __future__ import annotations
@@ -38,7 +42,14 @@ from mavdq.sim.autopilot.commands import (
     TEMPORARILY_REJECTED,
     Command,
 )
-from mavdq.sim.autopilot.controls import AttitudeTarget, DirectAttitude, DirectRates, Idle
+from mavdq.sim.autopilot.controls import (
+    AttitudeTarget,
+    ClimbRate,
+    DirectAttitude,
+    DirectRates,
+    Idle,
+)
+from mavdq.sim.autopilot.guidance import quat_from_yaw
 
 # px4_custom_mode.h
 MAIN_MANUAL, MAIN_ALTCTL, MAIN_POSCTL, MAIN_AUTO = 1, 2, 3, 4
@@ -52,6 +63,9 @@ HOLD: Mode = (MAIN_AUTO, SUB_LOITER)
 TAKEOFF: Mode = (MAIN_AUTO, SUB_TAKEOFF)
 LAND: Mode = (MAIN_AUTO, SUB_LAND)
 RTL: Mode = (MAIN_AUTO, SUB_RTL)
+POSCTL: Mode = (MAIN_POSCTL, 0)
+ALTCTL: Mode = (MAIN_ALTCTL, 0)
+STABILIZED: Mode = (MAIN_STABILIZED, 0)
 MANUAL_INPUT_MODES = frozenset(
     {MAIN_MANUAL, MAIN_ALTCTL, MAIN_POSCTL, MAIN_ACRO, MAIN_STABILIZED, MAIN_RATTITUDE}
 )
@@ -61,6 +75,9 @@ MODE_NAMES: dict[Mode, str] = {
     TAKEOFF: "TAKEOFF",
     LAND: "LAND",
     RTL: "RTL",
+    POSCTL: "POSCTL",
+    ALTCTL: "ALTCTL",
+    STABILIZED: "STABILIZED",
 }
 AUTO_FLAGS = (
     mavlink.MAV_MODE_FLAG_AUTO_ENABLED
@@ -72,6 +89,8 @@ STANDARD_MODES: dict[Mode, int] = {
     LAND: mavlink.MAV_STANDARD_MODE_LAND,
     TAKEOFF: mavlink.MAV_STANDARD_MODE_TAKEOFF,
     RTL: mavlink.MAV_STANDARD_MODE_SAFE_RECOVERY,
+    POSCTL: mavlink.MAV_STANDARD_MODE_POSITION_HOLD,
+    ALTCTL: mavlink.MAV_STANDARD_MODE_ALTITUDE_HOLD,
 }
 _ATTITUDE_IGNORE = mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
 _THRUST_IGNORE = mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
@@ -243,6 +262,10 @@ class Px4Autopilot(MockAutopilot[Mode]):
             self.climb_to(takeoff_altitude or self.params.get("MIS_TAKEOFF_ALT"))
         elif mode == RTL:
             self.control = self.rtl_target()
+        elif mode == POSCTL:  # centred sticks (no RC): hold the position
+            self.control = self.hold_here()
+        elif mode in (ALTCTL, STABILIZED):  # centred sticks: level, hold the height
+            self.control = ClimbRate(0.0, q=quat_from_yaw(self.snapshot().euler[2]))
         if changed:
             self.send_message_now(mavlink.MAVLINK_MSG_ID_CURRENT_MODE)  # PX4 sends it on change
 
@@ -329,18 +352,24 @@ class Px4Autopilot(MockAutopilot[Mode]):
             self.rtl_descend_at_home()
 
     def _offboard_lost(self) -> None:
-        """failsafe.cpp fromOffboardLossActParam, with the no-RC simplification above."""
+        """failsafe.cpp fromOffboardLossActParam (PX4 1.15; module docstring)."""
         action = int(self.params.get("COM_OBL_RC_ACT"))
         self.statustext(mavlink.MAV_SEVERITY_CRITICAL, "Failsafe: offboard control signal lost")
-        if action == 3:
+        if action == 1:
+            self._enter(ALTCTL)
+        elif action == 2:
+            self._enter(STABILIZED)
+        elif action == 3:
             self._enter(RTL)
         elif action == 4:
             self._enter(LAND)
+        elif action == 5:
+            self._enter(HOLD)
         elif action in (6, 7):
             self._enter(HOLD)
             self.disarm("offboard loss failsafe")
-        else:  # 0 Position, 1 Altitude, 2 Stabilized (need RC: held instead), 5 Hold
-            self._enter(HOLD)
+        else:  # 0 Position, and anything unknown (the switch's default)
+            self._enter(POSCTL)
 
     def mode_name(self) -> str:
         return MODE_NAMES.get(self.mode, f"{self.mode[0]}/{self.mode[1]}")
