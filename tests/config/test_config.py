@@ -99,6 +99,18 @@ BAD_CASES = [
         "channels.z.model.b",
         "unknown key",
     ),
+    (
+        "PX4 offboard-loss bounds inverted",
+        lambda d: d["link"]["px4"].update(offboard_loss_timeout_min_s=3.0),
+        "link.px4",
+        "offboard_loss_timeout_min_s 3 must not be above offboard_loss_timeout_max_s 2",
+    ),
+    (
+        "ArduPilot guided-timeout bounds inverted",
+        lambda d: d["link"]["ardupilot"].update(guided_timeout_max_s=0.1),
+        "link.ardupilot",
+        "guided_timeout_min_s 0.2 must not be above guided_timeout_max_s 0.1",
+    ),
     ("unknown input level", lambda d: d.update(input="rates"), "input", "'rate' or 'torque'"),
     ("missing input level", lambda d: d.pop("input"), "input", "missing"),
     (

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from mavdq.config.strict import NonNegativeFloat, PositiveFloat, StrictModel
 
@@ -44,6 +44,12 @@ class Px4Settings(StrictModel):
         description="COM_OF_LOSS_T above this is refused (a dead link would go unnoticed)"
     )
 
+    @model_validator(mode="after")
+    def _timeout_range(self) -> Px4Settings:
+        low, high = self.offboard_loss_timeout_min_s, self.offboard_loss_timeout_max_s
+        _ordered(low, high, "offboard_loss")
+        return self
+
 
 class ArduPilotSettings(StrictModel):
     guided_mode: Literal["GUIDED", "GUIDED_NOGPS"] = Field(
@@ -60,6 +66,20 @@ class ArduPilotSettings(StrictModel):
         description="after arming, wait this long before the mission: the motors give no "
         "thrust meanwhile (ArduCopter ARMING_DELAY_SEC)"
     )
+
+    @model_validator(mode="after")
+    def _timeout_range(self) -> ArduPilotSettings:
+        _ordered(self.guided_timeout_min_s, self.guided_timeout_max_s, "guided")
+        return self
+
+
+def _ordered(low: float, high: float, name: str) -> None:
+    """A parameter's accepted range must hold a value, or its fix would flip between two
+    values that both fail."""
+    if not low <= high:
+        raise ValueError(
+            f"{name}_timeout_min_s {low:g} must not be above {name}_timeout_max_s {high:g}"
+        )
 
 
 class StreamSettings(StrictModel):
