@@ -347,3 +347,14 @@ def test_a_log_whose_excitation_aborted_is_refused_as_the_live_run_refused_it(
     assert main([*live, "--log", str(folder), "--out", str(out)]) == 1
     assert "x: refused: excitation aborted (tilt" in capsys.readouterr().out
     assert not out.exists()
+
+
+def test_out_that_is_a_folder_is_refused_before_the_flight(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    folder = tmp_path / "outdir"
+    folder.mkdir()
+    flights = tmp_path / "flights"
+    assert main(["identify", "--log-dir", str(flights), "--out", str(folder), "--quiet"]) == 2
+    assert "that is a folder; give the config file to write" in capsys.readouterr().err
+    assert not flights.exists()  # nothing flown

@@ -506,3 +506,13 @@ def test_y_keeps_its_own_delay_rule_when_only_its_delay_differs_from_x(tmp_path:
         gains = getattr(config.channels, ch)
         assert delay_margin(models[ch], np.asarray(gains.K), gains.f) >= 3 * delay, ch
     assert config.channels.y.f < config.channels.x.f
+
+
+def test_out_that_is_a_folder_is_refused_before_anything_is_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    folder = tmp_path / "outdir"
+    folder.mkdir()
+    assert main(["tune", "x650", "--out", str(folder)]) == 2
+    assert "that is a folder; give the config file to write" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == [folder] and not any(folder.iterdir())

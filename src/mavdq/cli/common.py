@@ -134,6 +134,25 @@ def link_choice(args: argparse.Namespace, backend: Backend = "pymavlink") -> Lin
     )
 
 
+def check_out_file(out: Path) -> None:
+    """``--out FILE`` for a config: not a folder (checked before anything flies)."""
+    if out.is_dir():
+        raise UserError(
+            f"--out {out}: that is a folder; give the config file to write, "
+            f"e.g. --out {out / 'my-quad.yaml'}"
+        )
+
+
+def move_into_place(staged: Path, out: Path) -> None:
+    """The checked ``staged`` file renamed to ``out``; nothing left behind when it cannot
+    be (a UserError naming ``out``)."""
+    try:
+        os.replace(staged, out)
+    except OSError as exc:
+        staged.unlink(missing_ok=True)
+        raise UserError(f"--out {out}: cannot write it: {exc.strerror}") from None
+
+
 def check_sysid(sysid: int | None) -> None:
     if sysid is not None and not 1 <= sysid <= 255:
         raise UserError(f"--sysid {sysid}: expected a MAVLink system id 1..255")

@@ -21,9 +21,11 @@ from typing import TYPE_CHECKING, Any
 from mavdq.cli.common import (
     add_link_options,
     add_mock_options,
+    check_out_file,
     check_seed,
     check_sysid,
     link_choice,
+    move_into_place,
     new_flight_folder,
 )
 from mavdq.errors import UserError
@@ -112,6 +114,8 @@ def run(args: argparse.Namespace) -> int:
     from mavdq.identify.fit import FitOptions
 
     channels = parse_channels(args.channels)
+    if args.out is not None:
+        check_out_file(args.out)
     options = FitOptions() if args.min_vaf is None else FitOptions(min_vaf_percent=args.min_vaf)
     base = resolve_path(args.config)
     base_config = load_controller_config(base)
@@ -320,7 +324,6 @@ def _unfinished_refused(
 def _report_and_write(
     fits: dict[str, ChannelFit], args: argparse.Namespace, base: Path, source: str
 ) -> int:
-    import os
     import re
 
     from mavdq.config import load_controller_config
@@ -351,6 +354,6 @@ def _report_and_write(
         except BaseException:
             staged.unlink(missing_ok=True)
             raise
-        os.replace(staged, args.out)
+        move_into_place(staged, args.out)
         print(f"wrote {args.out}")
     return 0

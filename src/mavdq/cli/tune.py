@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -719,7 +718,7 @@ def _values(args: argparse.Namespace, tuning: Tuning) -> dict[tuple[str, ...], A
 
 
 def run(args: argparse.Namespace) -> int:
-    from mavdq.cli.common import table_console
+    from mavdq.cli.common import check_out_file, move_into_place, table_console
     from mavdq.config import load_controller_config
     from mavdq.config.loader import resolve_path
     from mavdq.tune.write import write_config
@@ -740,6 +739,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--out {out}: that is the input config; tune never overwrites its input")
     if out is not None and not out.parent.is_dir():
         raise UserError(f"--out {out}: no such folder {out.parent}")
+    if out is not None:
+        check_out_file(out)
     if args.fo_noise_max is not None:
         parse_number("--fo-noise-max", repr(args.fo_noise_max))
     cascade = _design_cascade(args, config)  # first: it is quick, and may refuse the options
@@ -775,7 +776,7 @@ def run(args: argparse.Namespace) -> int:
     except BaseException:
         staged.unlink(missing_ok=True)
         raise
-    os.replace(staged, out)
+    move_into_place(staged, out)
     how = "the input's lines, values replaced" if written.how == "edited" else "regenerated"
     console.print(f"wrote {out} ({how}); check it with: mavdq analyze {out}")
     return 0
