@@ -358,3 +358,15 @@ def test_out_that_is_a_folder_is_refused_before_the_flight(
     assert main(["identify", "--log-dir", str(flights), "--out", str(folder), "--quiet"]) == 2
     assert "that is a folder; give the config file to write" in capsys.readouterr().err
     assert not flights.exists()  # nothing flown
+
+
+def test_flight_options_with_log_are_refused_not_ignored(
+    flown: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """--log fits a flight already flown: options that only a flight reads would be
+    silently ignored. --autopilot stays: it says whose thrust the log holds."""
+    args = ["identify", "--log", str(flown), "--scenario", "calm", "--seed", "3", "--arm"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "--log reads a flight already flown: drop --arm, --scenario, --seed" in err
+    assert main(["identify", "--log", str(flown), "--autopilot", "px4"]) == 0

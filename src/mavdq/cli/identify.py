@@ -96,7 +96,20 @@ def register(subparsers: Subparsers) -> None:
     )
     add_mock_options(flight)
     flight.add_argument("--quiet", action="store_true", help="no status lines or progress")
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, flight_only=_flight_only(parser))
+
+
+FIT_OPTIONS = frozenset({"log", "config", "out", "channels", "min_vaf", "autopilot", "quiet"})
+"""what applies to a flight read with --log too (``--autopilot``: whose thrust it was)"""
+
+
+def _flight_only(parser: argparse.ArgumentParser) -> dict[str, tuple[str, object]]:
+    """dest -> (option, default) of every option that only the flight reads."""
+    return {
+        action.dest: (action.option_strings[-1], action.default)
+        for action in parser._actions
+        if action.option_strings and action.dest not in FIT_OPTIONS | {"help"}
+    }
 
 
 def parse_channels(text: str) -> tuple[ChannelName, ...]:
@@ -108,6 +121,8 @@ def parse_channels(text: str) -> tuple[ChannelName, ...]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
     from mavdq.config import load_controller_config
     from mavdq.config.loader import resolve_path
     from mavdq.identify.data import identify_flight, load_flight
@@ -123,12 +138,19 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--config {args.config}: identify fits rate-level models (input: rate)")
     excited: ExcitedController | None = None
     if args.log is not None:
-        if args.connect is not None:
-            raise UserError("--log reads a flight already flown: drop --connect (or --log)")
+        given = [flag for dest, (flag, default) in args.flight_only.items()
+                 if getattr(args, dest) != default]  # fmt: skip
+        if given:
+            raise UserError(
+                f"--log reads a flight already flown: drop {', '.join(given)} (or --log)"
+            )
         folder = Path(args.log)
     else:
         folder, excited = _fly_identification(args, base, channels)
     series = load_flight(folder)
+    if args.log is not None and args.autopilot is not None:
+        # whose thrust it was, where the folder does not say (a CSV without report.json)
+        series = replace(series, thrust_boosted=args.autopilot == "ardupilot")
     if not (series["sp_thrust"] == series["sp_thrust"]).any():
         raise UserError(f"{series.source}: no rate-level setpoints (a torque-level flight?)")
     fits = identify_flight(series, channels, options)
