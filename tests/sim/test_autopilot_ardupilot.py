@@ -323,3 +323,16 @@ def test_thrust_after_arming_flies_only_after_the_arming_delay_and_the_spool_up(
     assert height(autopilot) < 0.01
     client.stream(1.0, thrust=0.8)
     assert height(autopilot) > 0.3
+
+
+def test_heartbeat_system_status_is_standby_on_the_ground_armed_or_not() -> None:
+    """GCS_MAVLINK_Copter::vehicle_system_status: STANDBY while land_complete, armed on the
+    ground too, ACTIVE once in the air."""
+    client, autopilot = ready_in_guided()
+    client.command(R.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert client.ack(R.MAV_CMD_COMPONENT_ARM_DISARM) == [R.MAV_RESULT_ACCEPTED]
+    beat = of_type(client.run(1.1), "HEARTBEAT")[-1]
+    assert beat.base_mode & R.MAV_MODE_FLAG_SAFETY_ARMED
+    assert beat.system_status == R.MAV_STATE_STANDBY
+    takeoff(client, autopilot, 3.0)
+    assert of_type(client.run(1.1), "HEARTBEAT")[-1].system_status == R.MAV_STATE_ACTIVE

@@ -167,7 +167,10 @@ class ArduPilotAutopilot(MockAutopilot[int]):
             base |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
         if self.armed:
             base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-        state = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
+        # GCS_MAVLINK_Copter::vehicle_system_status: STANDBY whenever land_complete (armed
+        # on the ground too), ACTIVE in the air (the mock has no failsafe CRITICAL)
+        landed = self.landed()
+        state = mavlink.MAV_STATE_STANDBY if landed else mavlink.MAV_STATE_ACTIVE
         return base, self.mode, state
 
     def in_takeoff(self) -> bool:
