@@ -549,7 +549,7 @@ def test_resume_refuses_when_someone_else_changed_the_mode(tmp_path: Path) -> No
     assert link.monitor.custom_mode == PX4_LAND  # left as the other station set it
 
 
-@pytest.mark.parametrize("after_return_s", [0.2, 0.45])
+@pytest.mark.parametrize("after_return_s", [0.2, pytest.param(0.45, marks=pytest.mark.slow)])
 def test_a_mode_change_while_offboard_is_re_entered_is_a_takeover(
     tmp_path: Path, after_return_s: float
 ) -> None:

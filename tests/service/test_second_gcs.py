@@ -414,7 +414,14 @@ def test_a_radio_loss_is_a_link_loss_while_the_member_keeps_beating(tmp_path: Pa
     assert "mission not completed" not in report["criteria_missed"]
 
 
-@pytest.mark.parametrize("stream_hz", [150.0, 200.0, 300.0])
+@pytest.mark.parametrize(
+    "stream_hz",  # (tests/service/test_loop.py holds the rule at every rate, cheaply)
+    [
+        pytest.param(150.0, marks=pytest.mark.slow),
+        pytest.param(200.0, marks=pytest.mark.slow),
+        300.0,
+    ],
+)
 def test_a_faster_stream_than_asked_for_still_ticks_at_the_loop_rate(
     tmp_path: Path, stream_hz: float
 ) -> None:
