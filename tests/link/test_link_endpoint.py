@@ -4,12 +4,12 @@ subscriptions, waits, counters, over udpin, udpout and TCP."""
 from __future__ import annotations
 
 import asyncio
-import socket
 
 import pytest
 from link_peer import Linked, Peer, linked_udp, tcp_peer, udp_peer
 from pymavlink.dialects.v20 import all as mavlink
 
+from loopback_names import resolve_localhost_to_ipv6_first
 from mavdq.link import LinkError, LinkSettings, MavlinkEndpoint, connect
 from mavdq.link.codec import GCS_COMPONENT_ID, GCS_SYSTEM_ID
 
@@ -265,27 +265,10 @@ async def test_ipv6_loopback_udpin(settings: LinkSettings) -> None:
         proto.transport.close()
 
 
-def _resolve_localhost_to_ipv6_first(monkeypatch: pytest.MonkeyPatch) -> None:
-    """This loop's resolver as Debian's and Fedora's answer for ``localhost`` (``::1``
-    listed first, RFC 6724), whatever this machine's /etc/hosts says."""
-    loop = asyncio.get_running_loop()
-    real = loop.getaddrinfo
-
-    async def ipv6_first(host, port, **kwargs):
-        if host != "localhost":
-            return await real(host, port, **kwargs)
-        return [
-            (socket.AF_INET6, socket.SOCK_DGRAM, 17, "", ("::1", port, 0, 0)),
-            (socket.AF_INET, socket.SOCK_DGRAM, 17, "", ("127.0.0.1", port)),
-        ]
-
-    monkeypatch.setattr(loop, "getaddrinfo", ipv6_first)
-
-
 async def test_udpin_localhost_listens_on_ipv4_where_sitl_sends_even_if_ipv6_resolves_first(
     settings: LinkSettings, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    _resolve_localhost_to_ipv6_first(monkeypatch)
+    resolve_localhost_to_ipv6_first(monkeypatch)
     endpoint = await connect("udpin:localhost:0", settings)
     port = endpoint.transport.local_address[1]
     peer = Peer()
@@ -302,7 +285,7 @@ async def test_udpin_localhost_listens_on_ipv4_where_sitl_sends_even_if_ipv6_res
 async def test_udpout_localhost_sends_to_ipv4_even_if_ipv6_resolves_first(
     settings: LinkSettings, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    _resolve_localhost_to_ipv6_first(monkeypatch)
+    resolve_localhost_to_ipv6_first(monkeypatch)
     peer = Peer()
     proto, port = await udp_peer(peer)  # an IPv4 autopilot listening on 127.0.0.1
     endpoint = await connect(f"udpout:localhost:{port}", settings)

@@ -61,16 +61,21 @@ async def test_heartbeats_over_a_pty_at_921600(
         await endpoint.close()
 
 
+async def _far_end_closed(transport: SerialTransport, master: int) -> None:
+    """The other end of the line goes away (a USB radio unplugged)."""
+    os.close(master)
+    for _ in range(100):
+        if transport.lost:
+            break
+        await asyncio.sleep(0.01)
+    assert transport.lost
+
+
 async def test_the_far_end_closing_marks_the_link_lost(pty_pair: tuple[int, str]) -> None:
     master, path = pty_pair
     transport = SerialTransport.open(parse_connection(path, baud=57600))
     try:
-        os.close(master)
-        for _ in range(100):
-            if transport.lost:
-                break
-            await asyncio.sleep(0.01)
-        assert transport.lost
+        await _far_end_closed(transport, master)
     finally:
         transport.close()
         transport.close()  # idempotent
@@ -84,12 +89,7 @@ async def test_what_is_sent_after_the_device_went_away_is_counted_not_written(
     master, path = pty_pair
     transport = SerialTransport.open(parse_connection(path, baud=57600))
     try:
-        os.close(master)
-        for _ in range(100):
-            if transport.lost:
-                break
-            await asyncio.sleep(0.01)
-        assert transport.lost
+        await _far_end_closed(transport, master)
         caplog.clear()
         for _ in range(5):
             transport.send(b"\xfd" + bytes(20))

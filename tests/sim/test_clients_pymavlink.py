@@ -18,6 +18,7 @@ from typing import Any
 import pytest
 from pymavlink import mavutil
 
+from loopback_names import resolve_localhost_to_ipv6_first
 from mavdq.sim.autopilot import create_autopilot, load_autopilot_config
 from mavdq.sim.physics import Plant, load_mock_config
 from mavdq.sim.server import SimServer, parse_listen_address
@@ -227,18 +228,7 @@ async def test_udpin_localhost_listens_on_ipv4_as_the_client_resolves_it(
     """With ``::1`` listed first for ``localhost`` (Debian's and Fedora's /etc/hosts), the
     mock still binds 127.0.0.1, where ``mavdq fly --connect udpout:localhost:PORT`` and
     pymavlink send."""
-    loop = asyncio.get_running_loop()
-    real = loop.getaddrinfo
-
-    async def ipv6_first(host, port, **kwargs):
-        if host != "localhost":
-            return await real(host, port, **kwargs)
-        return [
-            (socket.AF_INET6, socket.SOCK_DGRAM, 17, "", ("::1", port, 0, 0)),
-            (socket.AF_INET, socket.SOCK_DGRAM, 17, "", ("127.0.0.1", port)),
-        ]
-
-    monkeypatch.setattr(loop, "getaddrinfo", ipv6_first)
+    resolve_localhost_to_ipv6_first(monkeypatch)
     server = SimServer(make_autopilot("px4"), parse_listen_address("udpin:localhost:0"))
     await server.start()
     try:
