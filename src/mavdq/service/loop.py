@@ -7,13 +7,14 @@ A deadline timer fires it anyway when that sample is late (using the last
 state, counted as a late tick). A tick that computes longer than one period is
 an overrun; none is skipped silently.
 
-The ticks keep to a grid of nominal times one period apart, phase-locked to the samples:
-a sample ticks only from ``GRID_LEAD`` periods before the next nominal time on (and at
-least ``EARLY_FRACTION`` of a period after the last tick). The controllers are
-discretised for that period, so a stream faster than the loop rate (another station on
-the link asked for ATTITUDE at 300 Hz) still gives one tick per period, where the half
-period alone let the loop tick at 150 Hz. Python's garbage collection runs just
-after the setpoint left (:class:`IdleCollector`), not in the middle of a tick.
+The ticks keep to a grid of nominal times one period apart, anchored on a sample and
+restarted after a gap: a sample ticks only from ``GRID_LEAD`` periods before the next
+nominal time on, and at least ``EARLY_FRACTION`` of a period after the last tick. The
+controllers are discretised for that period, so a stream faster than the loop rate
+(another station on the link asked for ATTITUDE at 300 Hz) still gives one tick per
+period, where the half period alone let the loop tick at 150 Hz. Python's garbage
+collection runs just after the setpoint left (:class:`IdleCollector`), not in the middle
+of a tick.
 
 ``latency_ms_*`` in the report (:attr:`LoopStats.latency_ns`) spans the loop's own
 share: from the ATTITUDE handed to :meth:`ControlLoop.on_attitude` (the link has
