@@ -53,3 +53,13 @@ def test_a_waypoint_without_a_yaw_keeps_the_previous_ones() -> None:
     phase = {"kind": "waypoints", "points": points, "speed_m_s": 0.5, "settle_s": 0.0}
     yaws = _yaws(_mission(phase), 0.0)
     assert yaws[-1] == pytest.approx(math.radians(45.0))
+
+
+def test_a_circle_too_short_for_both_ramps_is_one_line_naming_the_phase() -> None:
+    from mavdq.errors import ConfigError
+
+    circle = {"name": "loop", "kind": "circle", "center": {"north": 0.0, "east": 0.0,
+              "height": 1.0}, "radius_m": 1.0, "period_s": 10.0, "ramp_s": 3.0,
+              "duration_s": 5.0, "settle_s": 1.0}  # fmt: skip
+    with pytest.raises(ConfigError, match=r"phase loop: duration_s 5 is shorter than twice"):
+        compile_mission(_mission(circle))

@@ -54,10 +54,27 @@ def test_circle_derivatives_and_radius() -> None:
     _check_derivatives(values, times[1] - times[0], atol=2e-3)
     radii = np.hypot(values[:, 0, 0] - 1.0, values[:, 0, 1] - 2.0)
     np.testing.assert_allclose(radii, 1.0, atol=1e-12)
-    # After the ramp the speed is rate · radius.
-    speed = np.hypot(values[-1, 1, 0], values[-1, 1, 1])
-    assert speed == pytest.approx(2 * np.pi / 10.0)
+    # Between the ramps the speed is rate · radius.
+    cruise = values[times.searchsorted(10.0)]
+    assert np.hypot(cruise[1, 0], cruise[1, 1]) == pytest.approx(2 * np.pi / 10.0)
     assert circle.sample(0.0).position == pytest.approx(circle.start)
+
+
+def test_a_circle_ramps_down_to_rest_so_the_next_phase_starts_without_a_jump() -> None:
+    """The ramp down over the last ramp_s: at the end velocity, acceleration, jerk and
+    snap are zero (a shaped move or a hold follows from rest), the position where the
+    phase left it; a duration too short for both ramps is refused."""
+    circle = Circle((0.0, 0.0, -1.0), 1.0, 2 * np.pi / 20.0, 4.0, 0.0, 44.0)
+    end = circle.sample(44.0)
+    for derivative in (end.velocity, end.acceleration, end.jerk, end.snap):
+        assert derivative == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
+    assert circle.sample(44.0 - 1e-9).position == pytest.approx(end.position, abs=1e-9)
+    assert circle.end[0] == end.position
+    # each ramp turns rate · ramp_s / 2: 44 s at 0.1π rad/s less one ramp
+    angle = np.arctan2(end.position[1], end.position[0])
+    assert angle == pytest.approx(np.remainder(2 * np.pi / 20.0 * 40.0 + np.pi, 2 * np.pi) - np.pi)
+    with pytest.raises(ValueError, match="cannot ramp up and down"):
+        Circle((0.0, 0.0, -1.0), 1.0, 1.0, 3.0, 0.0, 5.0)
 
 
 def test_clockwise_circle_goes_north_then_east() -> None:

@@ -108,6 +108,12 @@ def compile_mission(
             _check_whole(name, move, "shape_s")
             add(name, [move], phase.settle_s)
         elif isinstance(phase, CirclePhase):
+            if phase.ramp_s > 0.0 and phase.duration_s < 2.0 * phase.ramp_s:
+                raise ConfigError(
+                    f"phase {name}: duration_s {phase.duration_s:g} is shorter than twice its "
+                    f"ramp_s {phase.ramp_s:g}: the circle ramps up over ramp_s and down to "
+                    f"rest over another; make duration_s at least {2.0 * phase.ramp_s:g}"
+                )
             center = _ned(phase.center, origin)
             sign = 1.0 if phase.direction == "clockwise" else -1.0
             circle = Circle(

@@ -62,7 +62,10 @@ class CirclePhase(_Phase):
     radius_m: PositiveFloat
     period_s: PositiveFloat
     direction: Literal["clockwise", "counterclockwise"] = "clockwise"
-    ramp_s: NonNegativeFloat = Field(default=4.0, description="angular-rate ramp-up time")
+    ramp_s: NonNegativeFloat = Field(
+        default=4.0,
+        description="angular-rate ramp time, up at the start and down to rest at the end",
+    )
     yaw_deg: float | None = 0.0
     transition_s: NonNegativeFloat = 3.0
 

@@ -100,12 +100,18 @@ class ShapedMove:
         return self.goal, self.goal_yaw
 
 
+def _ramp_integral(tau: float) -> float:
+    """∫_0^τ s(x) dx of the smooth step: 21τ⁶ − 60τ⁷ + 67.5τ⁸ − 35τ⁹ + 7τ¹⁰."""
+    return tau**6 * (21.0 + tau * (-60.0 + tau * (67.5 + tau * (-35.0 + 7.0 * tau))))
+
+
 @dataclass(frozen=True)
 class Circle:
     """Horizontal circle about ``center`` (NED) starting at phase ``phase0`` (rad from north);
     ``rate > 0`` turns north → east (clockwise seen from above). The angular rate ramps
-    up smoothly over ``ramp_s`` and stays at ``rate`` (rad/s) afterwards, so the first
-    four derivatives of the position are continuous."""
+    up smoothly over ``ramp_s``, stays at ``rate`` (rad/s), and ramps down to rest over
+    the last ``ramp_s`` of ``duration``, so the first four derivatives of the position are
+    continuous into the circle and out of it (the next phase starts from rest)."""
 
     center: Vec3
     radius: float
@@ -115,18 +121,38 @@ class Circle:
     duration: float
     phase0: float = 0.0
 
+    def __post_init__(self) -> None:
+        if self.ramp_s > 0.0 and self.duration < 2.0 * self.ramp_s:
+            raise ValueError(
+                f"a circle of {self.duration:g} s cannot ramp up and down over "
+                f"{self.ramp_s:g} s each"
+            )
+
     def _phase(self, t: float) -> tuple[float, float, float, float, float]:
-        """``(φ, φ', φ'', φ''', φ'''')``: φ' = rate · s(t/ramp)."""
-        w, T = self.rate, self.ramp_s
-        if T <= 0.0 or t >= T:
+        """``(φ, φ', φ'', φ''', φ'''')``: φ' = rate · s(t/ramp) up, then
+        rate · (1 − s((t − duration + ramp)/ramp)) down; each ramp turns rate · ramp / 2."""
+        w, T, D = self.rate, self.ramp_s, self.duration
+        if T <= 0.0:
+            return (self.phase0 + w * t, w, 0.0, 0.0, 0.0)
+        if t >= D:
+            return (self.phase0 + w * (D - T), 0.0, 0.0, 0.0, 0.0)
+        down_from = D - T
+        if t >= down_from:
+            u = t - down_from
+            s = smooth_step(u, T)
+            cruise = self.phase0 + w * T / 2.0 + w * (down_from - T)
+            return (
+                cruise + w * u - w * T * _ramp_integral(u / T),
+                w * (1.0 - s[0]),
+                -w * s[1],
+                -w * s[2],
+                -w * s[3],
+            )
+        if t >= T:
             # ∫_0^T s = T/2, so the phase continues from there.
-            offset = w * T / 2.0 if T > 0.0 else 0.0
-            return (self.phase0 + offset + w * (t - T if T > 0 else t), w, 0.0, 0.0, 0.0)
-        tau = t / T
-        # ∫ s(τ) dτ = 21τ⁶ - 60τ⁷ + 67.5τ⁸ - 35τ⁹ + 7τ¹⁰
-        integral = tau**6 * (21.0 + tau * (-60.0 + tau * (67.5 + tau * (-35.0 + 7.0 * tau))))
+            return (self.phase0 + w * T / 2.0 + w * (t - T), w, 0.0, 0.0, 0.0)
         s = smooth_step(t, T)
-        return (self.phase0 + w * T * integral, w * s[0], w * s[1], w * s[2], w * s[3])
+        return (self.phase0 + w * T * _ramp_integral(t / T), w * s[0], w * s[1], w * s[2], w * s[3])
 
     def sample(self, t: float) -> Reference:
         p0, p1, p2, p3, p4 = self._phase(t)
