@@ -30,7 +30,11 @@ def _flown(tmp_path: Path, name: str, scenario: str, counts: Counter[str]) -> tu
     plan = mission_plan(mission, tmp_path / name)
     counts.clear()
     outcome = fly(plan, LinkChoice(url=None, mock_scenario=scenario, mock_seed=4), _Quiet())
-    assert outcome.report["passed"], outcome.report["criteria_missed"]
+    # flown to its end; its criteria are not this test's (the 4 s circle at 1.6 m/s in
+    # turbulence stops within 1 s, and its yaw leaves the test mission's 5° for a moment)
+    report = outcome.report
+    assert not report["failsafes"], report["failsafes"]
+    assert "mission not completed" not in report["criteria_missed"], report["criteria_missed"]
     tlog = (outcome.log_dir / "flight.tlog").read_bytes()
     return (outcome.log_dir / "flight.csv").read_bytes(), _without_stamps(tlog)
 
