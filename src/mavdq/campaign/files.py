@@ -10,6 +10,7 @@ back; the JSON when it is there, else the CSV.
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import math
 from dataclasses import dataclass, field
@@ -44,14 +45,15 @@ def incomplete(campaign: Campaign) -> str:
         return ""
     plan = campaign.plan
     flown = {(r["mission"], r["controller"], r["scenario"], r["seed"]) for r in campaign.rows}
+    planned_flights = itertools.product(
+        plan.get("missions", {}), plan.get("controllers", ()), plan.get("scenarios", ()),
+        plan.get("seeds", ()),
+    )  # fmt: skip
     missing: dict[tuple[str, str, str], int] = {}
-    for mission in plan.get("missions", {}):
-        for controller in plan.get("controllers", ()):
-            for scenario in plan.get("scenarios", ()):
-                for seed in plan.get("seeds", ()):
-                    if (mission, controller, scenario, seed) not in flown:
-                        key = (mission, controller, scenario)
-                        missing[key] = missing.get(key, 0) + 1
+    for mission, controller, scenario, seed in planned_flights:
+        if (mission, controller, scenario, seed) not in flown:
+            key = (mission, controller, scenario)
+            missing[key] = missing.get(key, 0) + 1
     planned = campaign.run.get("planned", "?")
     text = f"an incomplete campaign: {len(campaign.rows)} of {planned} planned flights (stopped)"
     if missing:
