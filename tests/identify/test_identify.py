@@ -46,6 +46,36 @@ def test_rate_fit_recovers_tau_and_delay(tau: float, delay_s: float, seed: int) 
     assert fit.vaf_percent > 90.0
 
 
+def test_a_rate_bias_adds_the_lags_step_response_which_the_delay_grid_solves_for() -> None:
+    """The delay grid solves for β instead of searching it: ``simulate_lag(u + β)`` is
+    ``simulate_lag(u) + β (1 − aᵏ)`` at any delay, and at each whole-sample delay the
+    projected search finds the two-parameter least-squares optimum."""
+    from scipy.optimize import least_squares
+
+    from mavdq.identify.fit import _whole_sample_fit, simulate_lag
+
+    u = excitation(N, 0.5, 6)
+    for tau, delay in ((0.04, 4.0), (0.3, 13.6), (0.012, 0.0)):
+        a = np.exp(-DT / tau)
+        step = 1.0 - a ** np.arange(N)
+        shifted = simulate_lag(u + 0.03, tau, delay, DT, 0.2) - simulate_lag(u, tau, delay, DT, 0.2)
+        assert np.max(np.abs(shifted - 0.03 * step)) < 1e-12
+    omega = rate_response(u + 0.02, 0.05, 0.04, noise=0.01, seed=6)
+    mask = np.ones(N, dtype=bool)
+    mask[:40] = False
+    for m in (2, 4, 7):
+        cost, (log_tau, beta) = _whole_sample_fit(u, omega, mask, m, DT, float(omega[0]))
+
+        def residuals(theta: np.ndarray, m: int = m) -> np.ndarray:
+            sim = simulate_lag(u + theta[1], np.exp(theta[0]), float(m), DT, float(omega[0]))
+            return (sim - omega)[mask]
+
+        direct = least_squares(residuals, np.array([np.log(0.1), 0.0]), method="lm")
+        assert cost == pytest.approx(direct.cost, rel=1e-6)
+        assert log_tau == pytest.approx(direct.x[0], abs=1e-4)
+        assert beta == pytest.approx(direct.x[1], abs=1e-5)
+
+
 def test_yaw_acceleration_limit_is_named_and_first_order_is_not() -> None:
     u = excitation(N, 1.0, 5)
     limited = rate_response(u, 0.15, 0.05, noise=0.005, seed=5, accel_limit=2.6)

@@ -249,12 +249,10 @@ def fit_rate_channel(
         return np.asarray((sim - omega)[fit_mask], dtype=float)
 
     best: tuple[float, int, Array] | None = None
-    x0 = np.array([math.log(0.1), 0.0])
     for m in range(max_m + 1):
-        res = least_squares(residuals, x0, args=(float(m),), method="lm")
-        cost = float(res.cost)
+        cost, theta_m = _whole_sample_fit(u, omega, fit_mask, m, dt, w0)
         if best is None or cost < best[0]:
-            best = (cost, m, res.x)
+            best = (cost, m, theta_m)
     assert best is not None
     _, m_best, theta = best
 
@@ -299,6 +297,53 @@ def fit_rate_channel(
     d_ci = (max(0.0, (d - Z95 * sd[2]) * dt), (d + Z95 * sd[2]) * dt)
     fit = ChannelFit(channel, form, params, d * dt, dt, vaf, vaf_fit, n, tuple(notes), None, d_ci)
     return _vaf_checked(fit, opts)
+
+
+LOG_TAU_GRID = np.linspace(math.log(0.005), math.log(5.0), 16)
+"""where the search over τ at a whole-sample delay starts (5 ms .. 5 s, log-spaced)"""
+
+
+def _whole_sample_fit(
+    u: Array, omega: Array, mask: NDArray[np.bool_], m: int, dt: float, w0: float
+) -> tuple[float, Array]:
+    """Half the squared residual of the best ``(log τ, β)`` at a delay of ``m`` samples.
+
+    β enters linearly: ``simulate_lag(u + β) = simulate_lag(u) + β (1 − aᵏ)``,
+    ``a = exp(−dt/τ)`` (the lag's response to a held constant, from rest). So β is
+    solved for at each τ, and only τ is searched: on a log grid, then by Brent's method
+    inside the best grid point's bracket. The grid guards against a local minimum; the
+    fraction of a sample and the intervals come from the joint refinement after it.
+    """
+    from scipy.optimize import minimize_scalar
+    from scipy.signal import lfilter
+
+    target = omega[mask]
+    powers = np.arange(u.size, dtype=float)[mask]
+    held = _shift(u, m)[:-1]  # what the lag sees over each period (simulate_lag, φ = 0)
+
+    def projected(log_tau: float) -> tuple[float, float]:
+        a = math.exp(-dt / math.exp(log_tau))
+        s = lfilter([1.0], [1.0, -a], (1.0 - a) * held, zi=[a * w0])[0]
+        r0 = np.concatenate([[w0], s])[mask] - target
+        g = 1.0 - a**powers
+        gg = float(g @ g)
+        beta = -float(g @ r0) / gg if gg > 0.0 else 0.0
+        r = r0 + beta * g
+        return 0.5 * float(r @ r), beta
+
+    costs = [projected(float(x))[0] for x in LOG_TAU_GRID]
+    k = int(np.argmin(costs))
+    low = float(LOG_TAU_GRID[max(k - 1, 0)])
+    high = float(LOG_TAU_GRID[min(k + 1, LOG_TAU_GRID.size - 1)])
+    found = minimize_scalar(
+        lambda x: projected(x)[0], bounds=(low, high), method="bounded", options={"xatol": 1e-6}
+    )
+    log_tau = float(found.x)
+    cost, beta = projected(log_tau)
+    if costs[k] < cost:  # (Brent never returns worse than where it started; be sure)
+        log_tau = float(LOG_TAU_GRID[k])
+        cost, beta = projected(log_tau)
+    return cost, np.array([log_tau, beta])
 
 
 def _covariance(jac: Array, sigma2: float) -> Array | None:
