@@ -114,6 +114,63 @@ def test_a_reported_reset_is_taken_whatever_its_size(settings: EstimateSettings)
     assert cond.resets[0].step_ned[0] == pytest.approx(0.04, abs=0.01)
 
 
+@pytest.mark.parametrize("jump_first", [False, True])
+def test_a_reported_reset_moves_only_what_stood_out_from_the_noise(
+    settings: EstimateSettings, jump_first: bool
+) -> None:
+    """A horizontal reset announced by the counter, whether the jump comes before or after
+    the counter's ODOMETRY: the height's innovation is noise, and stays in the height."""
+    times, samples = hover_track(10.0)
+    samples[400:, 0] += 0.04
+    cond = EstimateConditioner(settings)
+    for i, (t, row) in enumerate(zip(times, samples, strict=True)):
+        if i == 400 and not jump_first:
+            cond.expect_reset()
+        cond.condition(t, tuple(float(v) for v in row))  # type: ignore[arg-type]
+        if i == 400 and jump_first:
+            cond.expect_reset()
+    (reset,) = cond.resets
+    assert reset.source == "counter"
+    assert reset.step_ned[0] == pytest.approx(0.04, abs=0.02)
+    assert reset.step_ned[2] == 0.0
+
+
+def test_a_counter_that_comes_late_takes_the_jump_where_it_was(settings: EstimateSettings) -> None:
+    """ODOMETRY (30 Hz) says so three LOCAL_POSITION_NED samples after the jump, with the
+    step inference off: the guard goes back to the jump, takes all of it there, and the
+    velocity observer never sees it as motion."""
+    times, samples = hover_track(10.0)
+    samples[400:, 0] += 0.3
+    cond = EstimateConditioner(settings.model_copy(update={"reset_min_step_m": 100.0}))
+    used = []
+    for i, (t, row) in enumerate(zip(times, samples, strict=True)):
+        used.append(cond.condition(t, tuple(float(v) for v in row)))  # type: ignore[arg-type]
+        if i == 403:
+            cond.expect_reset()
+    (reset,) = cond.resets
+    assert (reset.source, reset.time_boot_ms) == ("counter", times[400])
+    assert reset.step_ned[0] == pytest.approx(0.3, abs=0.015)
+    assert cond.max_velocity_correction < 0.05
+    after = np.array(used[404:])
+    assert np.abs(after[:, 0]).max() < 0.08  # the hover's ±5 cm sway, not the jump
+
+
+def test_a_counter_change_after_an_inferred_reset_confirms_it(settings: EstimateSettings) -> None:
+    """The big reset is inferred from its step; ODOMETRY's counter says so 20 ms later, on
+    a sample whose height innovation happens to stand out (3 σ, inside the gate): that is
+    noise, and the reset already taken is the one the counter counts."""
+    times, samples = hover_track(10.0)
+    samples[400:, 0] += 0.5
+    samples[402, 2] += 0.03
+    cond = EstimateConditioner(settings)
+    for i, (t, row) in enumerate(zip(times, samples, strict=True)):
+        cond.condition(t, tuple(float(v) for v in row))  # type: ignore[arg-type]
+        if i == 402:
+            cond.expect_reset()
+    assert [r.source for r in cond.resets] == ["step"]
+    assert cond.offset[2] == 0.0
+
+
 def test_no_reset_is_inferred_across_a_telemetry_gap(settings: EstimateSettings) -> None:
     times, samples = hover_track(10.0)
     gap = settings.max_gap_s + 0.2

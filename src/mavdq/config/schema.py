@@ -337,7 +337,8 @@ class EstimateSettings(StrictModel):
     )
     max_gap_s: PositiveFloat = Field(
         description="samples further apart than this restart the guard (no reset is "
-        "inferred across a telemetry gap)"
+        "inferred across a telemetry gap); a reset counter change this soon after a reset "
+        "inferred from its step is that reset, not another"
     )
 
 

@@ -27,12 +27,18 @@ Both work on each sample's own ``time_boot_ms``. Pure Python: no asyncio, no MAV
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 from mavdq.config.schema import EstimateSettings
 
 Values = tuple[float, float, float, float, float, float]
 """LOCAL_POSITION_NED's x, y, z (m) and vx, vy, vz (m/s)"""
+
+COUNTER_LOOKBACK_S = 0.1
+"""how far back a reset counter's change looks for its jump: PX4 streams ODOMETRY at 30 Hz
+(mavlink_main.cpp, the onboard link), so the change comes up to one 33 ms period after
+the LOCAL_POSITION_NED that jumped, plus the two streams' jitter"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -51,6 +57,35 @@ class EstimateReset:
             "step_ned_m": [round(v, 4) for v in self.step_ned],
             "source": self.source,
         }
+
+
+@dataclass(frozen=True, slots=True)
+class _GuardState:
+    """Everything :class:`EstimateConditioner` learns from a sample, to go back to."""
+
+    offset: tuple[float, ...]
+    velocity_correction: tuple[float, ...]
+    p_hat: tuple[float, ...]
+    max_velocity_correction: float
+    last: tuple[int, Values] | None
+    var_xy: float
+    var_z: float
+    learned_s: float
+    counter_reset: bool
+    last_innovation: tuple[int, list[float]] | None
+    resets: int
+    """how many resets had been taken"""
+
+
+@dataclass(slots=True)
+class _Recent:
+    """A sample of the last COUNTER_LOOKBACK_S: what came, the guard's state before it, and
+    its innovation while it was not taken as a reset (a counter may yet say it was one)."""
+
+    time_boot_ms: int
+    values: Values
+    state: _GuardState | None = None
+    innovation: list[float] | None = None
 
 
 class EstimateConditioner:
@@ -78,38 +113,107 @@ class EstimateConditioner:
         self._counter_reset = False
         self._last_innovation: tuple[int, list[float]] | None = None
         """the last sample's innovation, while it was not taken as a reset"""
+        self._recent: deque[_Recent] = deque()
+        """the samples of the last COUNTER_LOOKBACK_S, each with the state before it"""
 
     def restart(self) -> None:
         """Forget the history (an autopilot reboot: a new time base), keep the offsets."""
         self._last = None
+        self._recent.clear()
+
+    def _state(self) -> _GuardState:
+        return _GuardState(
+            tuple(self.offset), tuple(self.velocity_correction), tuple(self._p_hat),
+            self.max_velocity_correction, self._last, self._var_xy, self._var_z,
+            self._learned_s, self._counter_reset, self._last_innovation, len(self.resets),
+        )  # fmt: skip
+
+    def _restore(self, state: _GuardState) -> None:
+        self.offset = list(state.offset)
+        self.velocity_correction = list(state.velocity_correction)
+        self._p_hat = list(state.p_hat)
+        self.max_velocity_correction = state.max_velocity_correction
+        self._last = state.last
+        self._var_xy, self._var_z, self._learned_s = state.var_xy, state.var_z, state.learned_s
+        self._counter_reset = state.counter_reset
+        self._last_innovation = state.last_innovation
+        del self.resets[state.resets :]
 
     def expect_reset(self) -> None:
         """The autopilot reported a reset (``ODOMETRY.reset_counter`` changed).
 
         ODOMETRY and LOCAL_POSITION_NED are separate streams, so the jump may already have
-        come: if the last sample's innovation stood out from the noise (beyond 3 σ) and was
-        not taken, it is taken now, for every later sample. Otherwise the next sample's
-        innovation is the step, however far inside the gate, if it stands out from the
-        noise: PX4's counter also counts attitude and velocity resets (EKF2
-        PublishOdometry sums the quaternion, velocity and position reset counts), which
-        move no position; across a telemetry gap it is taken as it is.
+        come. Inferred from its step within ``max_gap_s`` before, it was this reset: the
+        counter confirms it, and nothing more is taken. Else the sample of the last
+        :data:`COUNTER_LOOKBACK_S` whose innovation stood out most from the noise (beyond
+        3 σ) is the jump: the guard goes back to it and takes it there, so the velocity
+        observer never saw the jump as motion. Otherwise the next sample's innovation is
+        the step, however far inside the gate, if it stands out from the noise: PX4's
+        counter also counts attitude and velocity resets (EKF2 PublishOdometry sums the
+        quaternion, velocity and position reset counts), which move no position; across a
+        telemetry gap it is taken as it is.
         """
-        last = self._last_innovation
-        self._last_innovation = None
-        if last is not None:
-            time_boot_ms, d = last
-            if self._out_of_noise(d):
-                self._take_reset(time_boot_ms, d, None, "counter")
+        latest = self._last
+        if latest is not None and self.resets:
+            inferred = self.resets[-1]
+            window_ms = 1000.0 * self.settings.max_gap_s
+            if inferred.source == "step" and latest[0] - inferred.time_boot_ms <= window_ms:
                 return
+        jump = self._jump_in_recent()
+        if jump is None:
+            self._counter_reset = True
+            return
+        replay = list(self._recent)[jump:]
+        state = replay[0].state
+        assert state is not None  # (every recent sample has been run)
+        self._restore(state)
         self._counter_reset = True
+        for sample in replay:
+            self._run(sample)
 
-    def _out_of_noise(self, d: list[float]) -> bool:
-        """Whether an innovation stands out from the learnt noise (beyond 3 σ)."""
-        horizontal, vertical = d[0] * d[0] + d[1] * d[1], d[2] * d[2]
-        return horizontal > 9.0 * 2.0 * self._var_xy or vertical > 9.0 * self._var_z
+    def _jump_in_recent(self) -> int | None:
+        """Index in the recent samples of the innovation that stood out most (by its
+        distance in σ), or None when none did."""
+        best: tuple[float, int] | None = None
+        var_xy, var_z = max(self._var_xy, 1e-12), max(self._var_z, 1e-12)
+        for k, sample in enumerate(self._recent):
+            d = sample.innovation
+            if d is None or self._out_of_noise(d) is None:
+                continue
+            size = max((d[0] * d[0] + d[1] * d[1]) / (2.0 * var_xy), d[2] * d[2] / var_z)
+            if best is None or size > best[0]:
+                best = (size, k)
+        return None if best is None else best[1]
+
+    def _out_of_noise(self, d: list[float]) -> list[float] | None:
+        """The part of an innovation that stands out from the learnt noise (beyond 3 σ):
+        the horizontal pair, the vertical, or both; None when neither does. A reset the
+        counter announces moves what stands out, and leaves the noise of the other part."""
+        horizontal = d[0] * d[0] + d[1] * d[1] > 9.0 * 2.0 * self._var_xy
+        vertical = d[2] * d[2] > 9.0 * self._var_z
+        if not (horizontal or vertical):
+            return None
+        return [d[0] if horizontal else 0.0, d[1] if horizontal else 0.0, d[2] if vertical else 0.0]
 
     def condition(self, time_boot_ms: int, values: Values) -> Values:
         """The sample with every reset taken out and the velocity made consistent."""
+        recent = self._recent
+        sample = _Recent(time_boot_ms, values)
+        recent.append(sample)
+        while recent[0].time_boot_ms < time_boot_ms - 1000.0 * COUNTER_LOOKBACK_S:
+            recent.popleft()
+        return self._run(sample)
+
+    def _run(self, sample: _Recent) -> Values:
+        """Condition ``sample``, keeping the state before it and its innovation (so that a
+        counter's change can go back to it, and a second one finds what the first took)."""
+        sample.state = self._state()
+        out = self._condition(sample.time_boot_ms, sample.values)
+        last = self._last_innovation
+        sample.innovation = None if last is None else last[1]
+        return out
+
+    def _condition(self, time_boot_ms: int, values: Values) -> Values:
         off = self.offset
         p = [values[0] - off[0], values[1] - off[1], values[2] - off[2]]
         v = (values[3], values[4], values[5])
@@ -143,7 +247,7 @@ class EstimateConditioner:
         b, p_hat = self.velocity_correction, self._p_hat
         d = [p[i] - (p_hat[i] + (0.5 * (prev[3 + i] + v[i]) + b[i]) * dt) for i in range(3)]
         s = self.settings
-        counter = self._counter_reset and self._out_of_noise(d)
+        counter = self._out_of_noise(d) if self._counter_reset else None
         self._counter_reset = False
         step = [0.0, 0.0, 0.0]
         d_xy2 = d[0] * d[0] + d[1] * d[1]
@@ -158,31 +262,27 @@ class EstimateConditioner:
         self._var_z += beta * ((d_z2 if learning else min(d_z2, gate_z2)) - self._var_z)
         self._learned_s += dt
         self._last_innovation = (time_boot_ms, d)
-        if learning and not counter:
+        if learning and counter is None:
             return  # the first innovation_tau_s (on the ground) only learn what noise is
-        if counter or d_xy2 > gate_xy2:
+        if counter is not None:
+            step = counter
+        if d_xy2 > gate_xy2:
             step[0], step[1] = d[0], d[1]
-        if counter or d_z2 > gate_z2:
+        if d_z2 > gate_z2:
             step[2] = d[2]
         if step == [0.0, 0.0, 0.0]:
             return
         self._last_innovation = None
-        self._take_reset(time_boot_ms, step, p, "counter" if counter else "step")
+        self._take_reset(time_boot_ms, step, p, "step" if counter is None else "counter")
 
     def _take_reset(
-        self, time_boot_ms: int, step: list[float], p: list[float] | None, source: str
+        self, time_boot_ms: int, step: list[float], p: list[float], source: str
     ) -> None:
-        """Subtract ``step`` from this sample's position ``p`` (None: it was already flown)
-        and from every later one; the observer's p̂ follows the corrected position, so it
-        does not jump."""
+        """Subtract ``step`` from this sample's position ``p`` and from every later one; the
+        observer's p̂ follows the corrected position, so it does not jump."""
         for i in range(3):
             self.offset[i] += step[i]
-            if p is not None:
-                p[i] -= step[i]
-        last = self._last
-        if p is None and last is not None:  # the next innovation is against it, corrected
-            t, v = last
-            self._last = (t, (v[0] - step[0], v[1] - step[1], v[2] - step[2], v[3], v[4], v[5]))
+            p[i] -= step[i]
         self.resets.append(EstimateReset(time_boot_ms, (step[0], step[1], step[2]), source))
 
     def _observe(self, p: list[float], v: tuple[float, float, float], dt: float) -> None:
