@@ -48,6 +48,7 @@ px4:
     ATTITUDE_QUATERNION: 50.0
     LOCAL_POSITION_NED: 30.0
     GLOBAL_POSITION_INT: 50.0
+    ODOMETRY: 30.0               # EKF2's estimate, with its reset_counter
     ESTIMATOR_STATUS: 1.0
     EXTENDED_SYS_STATE: 5.0
     HOME_POSITION: 0.5

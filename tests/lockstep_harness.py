@@ -214,24 +214,42 @@ def fly_scenario(
     controller: str = "paper",
     seed: int = 0,
     plant_config: Path | None = None,
+    autopilot: str = "px4",
 ) -> dict[str, Any]:
-    """``mavdq fly MISSION --scenario SCENARIO`` on the PX4 mock, no logs: its report.
+    """``mavdq fly MISSION --scenario SCENARIO`` on the mock (PX4's unless ``autopilot``
+    says; ArduPilot's with ``--set-params``, which it needs), no logs: its report.
     ``plant_config``: another plant than configs/mock-x650.yaml (a variant)."""
-    plan = replace(mission_plan(mission, log_dir, X650), controller=controller, logs=False)
+    plan = replace(
+        mission_plan(mission, log_dir, X650),
+        controller=controller,
+        logs=False,
+        set_params=autopilot == "ardupilot",
+    )
     if config is not None:
         plan.config = config
-    return fly(plan, mock_link(scenario, seed, plant_config), _Quiet()).report
+    return fly(plan, mock_link(scenario, seed, plant_config, autopilot), _Quiet()).report
 
 
-def mock_link(scenario: str, seed: int, plant_config: Path | None = None) -> LinkChoice:
-    """The built-in PX4 mock in ``scenario``, on ``plant_config``'s plant if given."""
+def mock_link(
+    scenario: str, seed: int, plant_config: Path | None = None, autopilot: str = "px4"
+) -> LinkChoice:
+    """The built-in mock (PX4's by default) in ``scenario``, on ``plant_config``'s plant if
+    given."""
     if plant_config is None:
-        return LinkChoice(url=None, mock_scenario=scenario, mock_seed=seed)
+        return LinkChoice(
+            url=None, mock_autopilot=autopilot, mock_scenario=scenario, mock_seed=seed
+        )
 
     def build() -> Any:
-        return build_autopilot("px4", scenario, seed, plant_config=plant_config)
+        return build_autopilot(autopilot, scenario, seed, plant_config=plant_config)
 
-    return LinkChoice(url=None, mock_scenario=scenario, mock_seed=seed, mock_builder=build)
+    return LinkChoice(
+        url=None,
+        mock_autopilot=autopilot,
+        mock_scenario=scenario,
+        mock_seed=seed,
+        mock_builder=build,
+    )
 
 
 class RequestLog(logging.Handler):

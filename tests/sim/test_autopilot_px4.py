@@ -139,6 +139,42 @@ def test_local_position_streams_from_boot_but_is_valid_only_when_ready() -> None
     assert of_type(late, "GLOBAL_POSITION_INT")
 
 
+def test_odometry_streams_the_last_estimate_and_counts_its_resets() -> None:
+    """PX4's onboard link streams ODOMETRY at 30 Hz (mavlink_main.cpp), from the same EKF2
+    update as LOCAL_POSITION_NED; its reset_counter steps with each position reset."""
+    client, autopilot = make_px4("estimator")
+    msgs = client.run(40.0)
+    odometry = of_type(msgs, "ODOMETRY")
+    assert len(odometry) == pytest.approx(30 * 40, abs=2)
+    positions = {m.time_boot_ms: m for m in of_type(msgs, "LOCAL_POSITION_NED")}
+    for msg in odometry:  # both at 30 Hz, on the same instants: the same estimate
+        ms = msg.time_usec // 1000
+        position = positions.get(ms) or positions[ms - 1]  # (LPN truncates t to the ms)
+        assert (msg.x, msg.y, msg.z) == (position.x, position.y, position.z)
+        assert msg.frame_id == R.MAV_FRAME_LOCAL_NED
+        assert msg.child_frame_id == R.MAV_FRAME_BODY_FRD
+    resets = autopilot.plant.estimator.reset_log
+    counters = [m.reset_counter for m in odometry]
+    assert len(resets) >= 1 and counters[-1] == len(resets)
+    assert all(b - a in (0, 1) for a, b in itertools.pairwise(counters))
+
+
+def test_odometry_takes_no_measurement_of_its_own() -> None:
+    """At its own instants ODOMETRY reports the estimate last measured: with the control
+    streams at 100 Hz, the mock's noise sequence is the same with ODOMETRY as without."""
+
+    def flown(odometry_hz: float) -> list[tuple[float, float, float]]:
+        streams = {**load_autopilot_config().px4.streams_hz, "ODOMETRY": odometry_hz}
+        client, _ = make_px4("default", streams_hz=streams)
+        for msg_id in (R.MAVLINK_MSG_ID_ATTITUDE, R.MAVLINK_MSG_ID_LOCAL_POSITION_NED):
+            client.command(R.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 10_000)
+        msgs = client.run(5.0)
+        assert (len(of_type(msgs, "ODOMETRY")) > 100) == (odometry_hz > 0)
+        return [(m.x, m.y, m.vx) for m in of_type(msgs, "LOCAL_POSITION_NED")]
+
+    assert flown(30.0) == flown(0.0)
+
+
 def test_offboard_without_setpoints_is_taken_disarmed_and_refused_at_arming() -> None:
     """PX4 allows every mode change while disarmed (UserModeIntention::change); what the
     missing setpoint stream stops is the arming, and, armed, the switch itself."""

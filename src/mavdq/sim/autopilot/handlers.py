@@ -54,6 +54,7 @@ class MavlinkHandlers(Generic[ModeT]):
     send: Callable[[Message], None]
     send_message_now: Callable[[int], bool]
     snapshot: Callable[[], Snapshot]
+    last_snapshot: Callable[[], Snapshot | None]
     if TYPE_CHECKING:  # EventScheduler's clock
 
         @property
@@ -83,6 +84,7 @@ class MavlinkHandlers(Generic[ModeT]):
             ),
             mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: self._build_local_position,
             mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self._build_global_position,
+            mavlink.MAVLINK_MSG_ID_ODOMETRY: self._build_odometry,
             self.estimator_report_id: self.build_estimator_report,
             mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: lambda: telemetry.extended_sys_state(
                 self.landed_state()
@@ -301,6 +303,16 @@ class MavlinkHandlers(Generic[ModeT]):
         if not self.estimator_ready or self.home_ned is None:
             return None
         return telemetry.global_position_int(self.snapshot(), self.common.home, self.home_ned[2])
+
+    def _build_odometry(self) -> mavlink.MAVLink_odometry_message | None:
+        """The estimate last measured, with its reset count. EKF2 publishes
+        vehicle_odometry with vehicle_local_position, one update for both: so ODOMETRY's
+        own instants take no new measurement (nor a noise draw of their own)."""
+        snap = self.last_snapshot()
+        if snap is None:
+            return None
+        estimator = self.plant.estimator
+        return telemetry.odometry(snap, 0 if estimator is None else estimator.resets)
 
     estimator_report_id: int = mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS
     """the message the face reports its estimator's state in (PX4's, unless overridden)"""

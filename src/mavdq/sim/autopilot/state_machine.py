@@ -131,6 +131,11 @@ class FlightStateMachine(Generic[ModeT]):
         self._snapshot_cache = (t, snap)
         return snap
 
+    def last_snapshot(self) -> Snapshot | None:
+        """The measured state last taken: None before the first, and after a reboot."""
+        cached = self._snapshot_cache
+        return None if cached is None else cached[1]
+
     def landed(self) -> bool:
         """The land detector: ground contact as the plant reports it (no noise on it)."""
         return self.snapshot().landed

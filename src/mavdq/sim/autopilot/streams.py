@@ -22,6 +22,7 @@ STREAMABLE: dict[str, int] = {
     "ATTITUDE_QUATERNION": mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
     "LOCAL_POSITION_NED": mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
     "GLOBAL_POSITION_INT": mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+    "ODOMETRY": mavlink.MAVLINK_MSG_ID_ODOMETRY,
     "ESTIMATOR_STATUS": mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS,
     "EKF_STATUS_REPORT": mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT,
     "EXTENDED_SYS_STATE": mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
@@ -31,6 +32,15 @@ STREAMABLE: dict[str, int] = {
     "SYSTEM_TIME": mavlink.MAVLINK_MSG_ID_SYSTEM_TIME,
 }
 NAME_OF: dict[int, str] = {msg_id: name for name, msg_id in STREAMABLE.items()}
+
+RIDING: frozenset[int] = frozenset({mavlink.MAVLINK_MSG_ID_ODOMETRY})
+"""Streams that go out with the next other stream at or after their due time, never at an
+instant of their own. ODOMETRY reports the estimate last measured (no measurement of its
+own), so its instant carries nothing; riding on the control streams' instants keeps a
+lockstep flight at the same number of events (an instant of its own adds a pass of the
+mock's loop, and a delivery to the client, 30 times a second). Its rate is kept (due
+times stay drift-free); each one is late by at most the other streams' period, as a
+MAVLink loop that sends on its own ticks sends."""
 
 # ArduCopter/GCS_Mavlink.cpp: STREAM_EXTENDED_STATUS, STREAM_POSITION, STREAM_EXTRA1,
 # STREAM_EXTRA3 (only the members the mock implements).
@@ -76,15 +86,29 @@ class StreamScheduler:
     every pass.
     """
 
-    def __init__(self, defaults_hz: dict[int, float], start_t: float = 0.0) -> None:
+    def __init__(
+        self,
+        defaults_hz: dict[int, float],
+        start_t: float = 0.0,
+        riding: frozenset[int] = RIDING,
+    ) -> None:
         self._defaults: dict[int, float] = {
             msg_id: 1.0 / hz for msg_id, hz in defaults_hz.items() if hz > 0.0
         }
         self._streams: dict[int, _Stream] = {
             msg_id: _Stream(interval, start_t) for msg_id, interval in self._defaults.items()
         }
-        self.next_due: float = min((s.next_t for s in self._streams.values()), default=math.inf)
-        """When the earliest stream is due (inf when nothing streams); read only."""
+        self._riding = riding
+        self.next_due: float = self._earliest()
+        """When the earliest stream that is not riding (:data:`RIDING`) is due (inf when
+        none streams); read only."""
+
+    def _earliest(self) -> float:
+        riding = self._riding
+        return min(
+            (s.next_t for msg_id, s in self._streams.items() if msg_id not in riding),
+            default=math.inf,
+        )
 
     def interval(self, msg_id: int) -> float | None:
         """The current interval in seconds, or None when the message does not stream."""
@@ -102,7 +126,7 @@ class StreamScheduler:
             old = self._streams.get(msg_id)
             first = now if old is None else min(old.next_t, now + interval_s)
             self._streams[msg_id] = _Stream(interval_s, max(first, now))
-        self.next_due = min((s.next_t for s in self._streams.values()), default=math.inf)
+        self.next_due = self._earliest()
 
     def restore_default(self, msg_id: int, now: float) -> None:
         self.set_interval(msg_id, self._defaults.get(msg_id), now)
@@ -114,6 +138,7 @@ class StreamScheduler:
             return []
         due: list[int] = []
         next_due = math.inf
+        riding = self._riding
         for msg_id, stream in self._streams.items():
             next_t = stream.next_t
             if next_t <= limit:
@@ -122,7 +147,7 @@ class StreamScheduler:
                 if next_t <= now:  # fell behind (interval shorter than a step)
                     next_t = now + stream.interval_s
                 stream.next_t = next_t
-            if next_t < next_due:
+            if next_t < next_due and msg_id not in riding:
                 next_due = next_t
         self.next_due = next_due
         return due

@@ -12,6 +12,7 @@ from typing import NamedTuple
 
 from pymavlink.dialects.v20 import all as mavlink
 
+from mavdq.rotations import quat_rotate_inverse
 from mavdq.sim.autopilot.codec import FramePlan
 from mavdq.sim.autopilot.config import HomeConfig
 
@@ -128,6 +129,40 @@ def local_position_ned_fields(
 
 def local_position_ned(s: Snapshot) -> mavlink.MAVLink_local_position_ned_message:
     return mavlink.MAVLink_local_position_ned_message(*local_position_ned_fields(s))
+
+
+_UNKNOWN_COVARIANCE = (math.nan,) + (0.0,) * 20
+"""MAVLink: a covariance whose first element is NaN is unknown"""
+
+
+def odometry(s: Snapshot, reset_counter: int) -> mavlink.MAVLink_odometry_message:
+    """ODOMETRY as PX4 streams it from EKF2's vehicle_odometry (src/modules/mavlink/streams/
+    ODOMETRY.hpp): NED position, body-to-NED attitude, velocity in body FRD, body rates,
+    and ``reset_counter``, which counts the estimate's resets."""
+    q = s.quaternion
+    vx, vy, vz = quat_rotate_inverse(q, s.velocity_ned)
+    p, r_q, r = s.body_rates_frd
+    x, y, z = s.position_ned
+    return mavlink.MAVLink_odometry_message(
+        round(s.t * 1e6),  # (t is on the physics grid: whole microseconds)
+        mavlink.MAV_FRAME_LOCAL_NED,
+        mavlink.MAV_FRAME_BODY_FRD,
+        x,
+        y,
+        z,
+        q,
+        vx,
+        vy,
+        vz,
+        p,
+        r_q,
+        r,
+        _UNKNOWN_COVARIANCE,
+        _UNKNOWN_COVARIANCE,
+        reset_counter & 0xFF,
+        mavlink.MAV_ESTIMATOR_TYPE_AUTOPILOT,
+        0,
+    )
 
 
 def ned_to_geodetic(
