@@ -296,3 +296,105 @@ def test_a_reported_reset_that_moves_no_position_moves_nothing(
             cond.expect_reset()
         cond.condition(t, tuple(float(v) for v in row))  # type: ignore[arg-type]
     assert cond.resets == [] and cond.offset == [0.0, 0.0, 0.0]
+
+
+def _fly(
+    cond: EstimateConditioner,
+    times: list[int],
+    samples: np.ndarray,
+    counter_after: tuple[int, ...],
+) -> None:
+    """Every sample through the guard, a counter change after each index in
+    ``counter_after`` (ODOMETRY arriving after that LOCAL_POSITION_NED)."""
+    for i, (t, row) in enumerate(zip(times, samples, strict=True)):
+        cond.condition(t, tuple(float(v) for v in row))  # type: ignore[arg-type]
+        if i in counter_after:
+            cond.expect_reset()
+
+
+def test_an_inferred_reset_absorbs_one_counter_change_and_the_next_is_a_new_reset(
+    settings: EstimateSettings,
+) -> None:
+    """EKF2 resets north-east, then 200 ms later down, each with its own counter step."""
+    times, samples = hover_track(10.0)
+    samples[400:, 0] += 0.5  # inferred from its step
+    samples[410:, 2] += 0.06  # inside the gate: only its counter says so
+    cond = EstimateConditioner(settings)
+    _fly(cond, times, samples, (402, 412))
+    assert [r.source for r in cond.resets] == ["step", "counter"]
+    assert cond.resets[1].step_ned[2] == pytest.approx(0.06, abs=0.02)
+    assert cond.offset[2] == pytest.approx(0.06, abs=0.02)
+
+
+def test_after_a_reboot_an_old_lifes_reset_confirms_nothing(settings: EstimateSettings) -> None:
+    times, samples = hover_track(10.0)
+    samples[400:, 0] += 0.5
+    cond = EstimateConditioner(settings)
+    _fly(cond, times, samples, ())
+    cond.restart()  # a new time base: time_boot_ms from 1000 again
+    again_times, again = hover_track(10.0, seed=1)
+    again[400:, 0] += 0.04
+    _fly(cond, again_times, again, (402,))
+    assert [r.source for r in cond.resets] == ["step", "counter"]
+    assert cond.resets[1].step_ned[0] == pytest.approx(0.04, abs=0.015)
+
+
+def test_a_second_counter_change_keeps_the_reset_the_first_took(
+    settings: EstimateSettings,
+) -> None:
+    """An 8 cm reset two samples after a 4 σ blip of the height: the first change takes the
+    reset at the jump; the second (another of EKF2's five counters) finds nothing after it
+    and must not go back to the blip, which would undo the reset."""
+    times, samples = hover_track(10.0)
+    samples[398, 2] += 0.02
+    samples[400:, 0] += 0.08
+    cond = EstimateConditioner(settings)
+    _fly(cond, times, samples, (402, 403))
+    (reset,) = cond.resets
+    assert (reset.source, reset.time_boot_ms) == ("counter", times[400])
+    assert reset.step_ned[0] == pytest.approx(0.08, abs=0.015)
+
+
+def test_a_reset_during_a_telemetry_gap_announced_after_the_gap_is_taken(
+    settings: EstimateSettings,
+) -> None:
+    """The counter's ODOMETRY comes after the first LOCAL_POSITION_NED after a 0.8 s gap:
+    that sample has no innovation to look back at, and the reset is taken across the gap."""
+    times, samples = hover_track(10.0)
+    times = [t + (800 if i >= 300 else 0) for i, t in enumerate(times)]
+    samples[300:, 0] += 0.6
+    cond = EstimateConditioner(settings)
+    _fly(cond, times, samples, (300,))
+    (reset,) = cond.resets
+    assert (reset.source, reset.time_boot_ms) == ("counter", times[300])
+    assert reset.step_ned[0] == pytest.approx(0.6, abs=0.05)
+
+
+def test_a_new_estimators_counter_from_zero_is_no_reset(settings: EstimateSettings) -> None:
+    """PX4 reboots: EKF2's counter starts again at 0; 5 -> 0 is a new life, not a reset."""
+    limits = load_controller_config(X650).samples
+    state = StateAssembler(1, limits, estimate=settings)
+    for k in range(200):
+        state.on_local_position(_Position(300_000 + 20 * k, (0.0, 0.0, -1.0, 0.0, 0.0, 0.0)), 0)
+    state.on_odometry_reset_counter(_Position(304_000, (0.0,) * 6), 5)
+    for k in range(200):  # the new life: time_boot_ms from 1 s, the estimate settling
+        z = -1.0 + (0.03 if k >= 100 else 0.0)
+        state.on_local_position(_Position(1000 + 20 * k, (0.0, 0.0, z, 0.0, 0.0, 0.0)), 0)
+        if k == 100:
+            state.on_odometry_reset_counter(_Position(1000 + 20 * k, (0.0,) * 6), 0)
+    assert state.reboots == 1
+    assert state.estimate is not None and state.estimate.resets == []
+
+
+def test_a_late_counter_judges_the_jump_against_the_noise_before_it(
+    settings: EstimateSettings,
+) -> None:
+    """A jump just beyond 3 σ, its counter three samples late: the jump's own innovation,
+    and the ones after it while the observer takes it in, widen the noise estimate; judged
+    against that, the jump would look like noise and the reset would be lost."""
+    times, samples = hover_track(10.0)
+    samples[400:, 1] += 0.018
+    cond = EstimateConditioner(settings.model_copy(update={"reset_min_step_m": 100.0}))
+    _fly(cond, times, samples, (403,))
+    (reset,) = cond.resets
+    assert (reset.source, reset.time_boot_ms) == ("counter", times[400])

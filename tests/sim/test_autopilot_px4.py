@@ -159,6 +159,16 @@ def test_odometry_streams_the_last_estimate_and_counts_its_resets() -> None:
     assert all(b - a in (0, 1) for a, b in itertools.pairwise(counters))
 
 
+def test_a_rebooted_estimator_counts_its_resets_from_zero() -> None:
+    client, autopilot = make_px4("estimator")
+    client.run(40.0)
+    before = autopilot.plant.estimator.resets
+    assert before >= 1
+    client.command(R.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1)
+    counters = [m.reset_counter for m in of_type(client.run(6.0), "ODOMETRY")]
+    assert counters and counters[-1] == autopilot.plant.estimator.resets - before
+
+
 def test_odometry_takes_no_measurement_of_its_own() -> None:
     """At its own instants ODOMETRY reports the estimate last measured: with the control
     streams at 100 Hz, the mock's noise sequence is the same with ODOMETRY as without."""
@@ -466,6 +476,8 @@ def test_telemetry_gaps_silence_attitude_in_flight_within_gap_max() -> None:
     assert max(gaps) <= 0.15 + 0.011
     heartbeats = [t for t, m in client.log if m.get_type() == "HEARTBEAT"]
     assert len(heartbeats) == 10  # gaps silence attitude/position, not the heartbeat
+    odometry = [t for t, m in client.log if m.get_type() == "ODOMETRY"]
+    assert max(b - a for a, b in itertools.pairwise(odometry)) > 0.1  # the estimate's too
 
 
 def test_attitude_quaternion_target_is_flown_as_attitude() -> None:

@@ -38,7 +38,12 @@ def test_odometry_rides_on_the_control_streams_at_its_own_rate() -> None:
     assert all(0.0 <= t - d < 0.01 + 1e-9 for t, d in zip(odometry, due, strict=True))
 
 
-def test_a_rider_alone_is_never_due() -> None:
-    scheduler = StreamScheduler({ODOMETRY: 30.0})
-    assert scheduler.next_due == math.inf
-    assert StreamScheduler({ODOMETRY: 30.0}, riding=frozenset()).next_due == 0.0
+def test_a_rider_with_no_stream_as_fast_keeps_instants_and_a_rate_of_its_own() -> None:
+    alone = StreamScheduler({ODOMETRY: 30.0})
+    assert alone.next_due == 0.0
+    assert len([m for _, m in _run(alone, 3.0, 0.001) if m == ODOMETRY]) == 91
+    slower = StreamScheduler({ATTITUDE: 5.0, ODOMETRY: 100.0})  # a client asked for 100 Hz
+    sent = _run(slower, 3.0, 0.001)
+    assert len([m for _, m in sent if m == ODOMETRY]) == 301  # (0 s, then every 10 ms to 3 s)
+    assert len([m for _, m in sent if m == ATTITUDE]) == 16
+    assert math.isinf(StreamScheduler({}).next_due)

@@ -75,6 +75,8 @@ class _GuardState:
     last_innovation: tuple[int, list[float]] | None
     resets: int
     """how many resets had been taken"""
+    confirmable: int | None
+    """the index of the reset inferred from its step that no counter change confirmed yet"""
 
 
 @dataclass(slots=True)
@@ -86,6 +88,9 @@ class _Recent:
     values: Values
     state: _GuardState | None = None
     innovation: list[float] | None = None
+    took_reset: bool = False
+    after_gap: bool = False
+    """the first sample after a telemetry gap: it has no innovation"""
 
 
 class EstimateConditioner:
@@ -115,17 +120,25 @@ class EstimateConditioner:
         """the last sample's innovation, while it was not taken as a reset"""
         self._recent: deque[_Recent] = deque()
         """the samples of the last COUNTER_LOOKBACK_S, each with the state before it"""
+        self._confirmable: int | None = None
+        """the index in ``resets`` of the one inferred from its step that no counter change
+        has confirmed yet"""
 
     def restart(self) -> None:
-        """Forget the history (an autopilot reboot: a new time base), keep the offsets."""
+        """Forget the history (an autopilot reboot: a new time base, and a new estimator
+        whose counter starts again), keep the offsets."""
         self._last = None
         self._recent.clear()
+        self._counter_reset = False
+        self._last_innovation = None
+        self._confirmable = None
 
     def _state(self) -> _GuardState:
         return _GuardState(
             tuple(self.offset), tuple(self.velocity_correction), tuple(self._p_hat),
             self.max_velocity_correction, self._last, self._var_xy, self._var_z,
             self._learned_s, self._counter_reset, self._last_innovation, len(self.resets),
+            self._confirmable,
         )  # fmt: skip
 
     def _restore(self, state: _GuardState) -> None:
@@ -137,33 +150,35 @@ class EstimateConditioner:
         self._var_xy, self._var_z, self._learned_s = state.var_xy, state.var_z, state.learned_s
         self._counter_reset = state.counter_reset
         self._last_innovation = state.last_innovation
+        self._confirmable = state.confirmable
         del self.resets[state.resets :]
 
     def expect_reset(self) -> None:
         """The autopilot reported a reset (``ODOMETRY.reset_counter`` changed).
 
         ODOMETRY and LOCAL_POSITION_NED are separate streams, so the jump may already have
-        come. Inferred from its step within ``max_gap_s`` before, it was this reset: the
-        counter confirms it, and nothing more is taken. Else the sample of the last
-        :data:`COUNTER_LOOKBACK_S` whose innovation stood out most from the noise (beyond
-        3 σ) is the jump: the guard goes back to it and takes it there, so the velocity
-        observer never saw the jump as motion. Otherwise the next sample's innovation is
-        the step, however far inside the gate, if it stands out from the noise: PX4's
-        counter also counts attitude and velocity resets (EKF2 PublishOdometry sums the
-        quaternion, velocity and position reset counts), which move no position; across a
-        telemetry gap it is taken as it is.
+        come. A reset inferred from its step within ``max_gap_s`` before, which no change
+        has confirmed yet, was this one: the change confirms it (once), and nothing more
+        is taken. Else the guard looks back over the last :data:`COUNTER_LOOKBACK_S`, after
+        the last reset it took (:meth:`_jump_in_recent`), goes back to the sample where the
+        jump came and takes it there, so the velocity observer never saw the jump as
+        motion. Otherwise the next sample's innovation is the step, however far inside the
+        gate, if it stands out from the noise: PX4's counter also counts attitude and
+        velocity resets (EKF2 PublishOdometry sums the quaternion, velocity and position
+        reset counts), which move no position; across a telemetry gap it is taken as it is.
         """
         latest = self._last
-        if latest is not None and self.resets:
-            inferred = self.resets[-1]
-            window_ms = 1000.0 * self.settings.max_gap_s
-            if inferred.source == "step" and latest[0] - inferred.time_boot_ms <= window_ms:
+        confirmable = self._confirmable
+        if latest is not None and confirmable is not None:
+            since_ms = latest[0] - self.resets[confirmable].time_boot_ms
+            if 0 <= since_ms <= 1000.0 * self.settings.max_gap_s:
+                self._confirmable = None  # (it confirms one reset, once)
                 return
-        jump = self._jump_in_recent()
-        if jump is None:
+        start = self._jump_in_recent()
+        if start is None:
             self._counter_reset = True
             return
-        replay = list(self._recent)[jump:]
+        replay = list(self._recent)[start:]
         state = replay[0].state
         assert state is not None  # (every recent sample has been run)
         self._restore(state)
@@ -172,25 +187,41 @@ class EstimateConditioner:
             self._run(sample)
 
     def _jump_in_recent(self) -> int | None:
-        """Index in the recent samples of the innovation that stood out most (by its
-        distance in σ), or None when none did."""
+        """Where in the recent samples the announced reset came, or None (not yet).
+
+        Only samples after the last reset already taken count (a second change is another
+        reset). Among them, the innovation that stood out most (by its distance in σ); or,
+        when none did, the first sample after a telemetry gap, where the gap branch of
+        :meth:`_condition` takes a pending reset as it is.
+        """
         best: tuple[float, int] | None = None
-        var_xy, var_z = max(self._var_xy, 1e-12), max(self._var_z, 1e-12)
+        gap: int | None = None
         for k, sample in enumerate(self._recent):
-            d = sample.innovation
-            if d is None or self._out_of_noise(d) is None:
+            if sample.took_reset:
+                best, gap = None, None
                 continue
+            if sample.after_gap:
+                best, gap = None, k
+                continue
+            d, before = sample.innovation, sample.state
+            if d is None or before is None:
+                continue
+            # against the noise learnt before it, as _detect_reset judges (the jump's own
+            # innovation, and the ones after it, widen the estimate of the noise)
+            if self._out_of_noise(d, before.var_xy, before.var_z) is None:
+                continue
+            var_xy, var_z = max(before.var_xy, 1e-12), max(before.var_z, 1e-12)
             size = max((d[0] * d[0] + d[1] * d[1]) / (2.0 * var_xy), d[2] * d[2] / var_z)
             if best is None or size > best[0]:
                 best = (size, k)
-        return None if best is None else best[1]
+        return gap if best is None else best[1]
 
-    def _out_of_noise(self, d: list[float]) -> list[float] | None:
+    def _out_of_noise(self, d: list[float], var_xy: float, var_z: float) -> list[float] | None:
         """The part of an innovation that stands out from the learnt noise (beyond 3 σ):
         the horizontal pair, the vertical, or both; None when neither does. A reset the
         counter announces moves what stands out, and leaves the noise of the other part."""
-        horizontal = d[0] * d[0] + d[1] * d[1] > 9.0 * 2.0 * self._var_xy
-        vertical = d[2] * d[2] > 9.0 * self._var_z
+        horizontal = d[0] * d[0] + d[1] * d[1] > 9.0 * 2.0 * var_xy
+        vertical = d[2] * d[2] > 9.0 * var_z
         if not (horizontal or vertical):
             return None
         return [d[0] if horizontal else 0.0, d[1] if horizontal else 0.0, d[2] if vertical else 0.0]
@@ -207,10 +238,14 @@ class EstimateConditioner:
     def _run(self, sample: _Recent) -> Values:
         """Condition ``sample``, keeping the state before it and its innovation (so that a
         counter's change can go back to it, and a second one finds what the first took)."""
-        sample.state = self._state()
+        sample.state = state = self._state()
+        last = self._last
+        dt_s = math.inf if last is None else (sample.time_boot_ms - last[0]) / 1000.0
+        sample.after_gap = not 0.0 < dt_s <= self.settings.max_gap_s and last is not None
         out = self._condition(sample.time_boot_ms, sample.values)
-        last = self._last_innovation
-        sample.innovation = None if last is None else last[1]
+        innovation = self._last_innovation
+        sample.innovation = None if innovation is None else innovation[1]
+        sample.took_reset = len(self.resets) > state.resets
         return out
 
     def _condition(self, time_boot_ms: int, values: Values) -> Values:
@@ -247,7 +282,7 @@ class EstimateConditioner:
         b, p_hat = self.velocity_correction, self._p_hat
         d = [p[i] - (p_hat[i] + (0.5 * (prev[3 + i] + v[i]) + b[i]) * dt) for i in range(3)]
         s = self.settings
-        counter = self._out_of_noise(d) if self._counter_reset else None
+        counter = self._out_of_noise(d, self._var_xy, self._var_z) if self._counter_reset else None
         self._counter_reset = False
         step = [0.0, 0.0, 0.0]
         d_xy2 = d[0] * d[0] + d[1] * d[1]
@@ -283,6 +318,7 @@ class EstimateConditioner:
         for i in range(3):
             self.offset[i] += step[i]
             p[i] -= step[i]
+        self._confirmable = len(self.resets) if source == "step" else None
         self.resets.append(EstimateReset(time_boot_ms, (step[0], step[1], step[2]), source))
 
     def _observe(self, p: list[float], v: tuple[float, float, float], dt: float) -> None:

@@ -142,6 +142,7 @@ class StateAssembler:
             self.reboots += 1
             self.attitude = None
             self.position = None
+            self._reset_counter = None  # a new estimator counts from 0 again
             if self.estimate is not None:
                 self.estimate.restart()
             return True

@@ -51,6 +51,7 @@ class MavlinkHandlers(Generic[ModeT]):
     rtl_mode: ModeT
     _down_until: float
     estimator_ready: bool
+    estimator_resets_at_boot: int
     send: Callable[[Message], None]
     send_message_now: Callable[[int], bool]
     snapshot: Callable[[], Snapshot]
@@ -312,7 +313,8 @@ class MavlinkHandlers(Generic[ModeT]):
         if snap is None:
             return None
         estimator = self.plant.estimator
-        return telemetry.odometry(snap, 0 if estimator is None else estimator.resets)
+        resets = 0 if estimator is None else estimator.resets - self.estimator_resets_at_boot
+        return telemetry.odometry(snap, resets)
 
     estimator_report_id: int = mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS
     """the message the face reports its estimator's state in (PX4's, unless overridden)"""

@@ -109,6 +109,8 @@ class FlightStateMachine(Generic[ModeT]):
         self.takeoff_down = 0.0  # the take-off's target, NED down
         self.rtl_descending = False
         self._snapshot_cache: tuple[float, Snapshot] | None = None
+        self.estimator_resets_at_boot = 0
+        """the plant estimator's resets before this boot (a new EKF counts from 0)"""
         self._reboot_at = math.inf  # a commanded reboot, after its ack has gone out
         self._down_until = -math.inf  # rebooting: silent, deaf, motors off until then
         self.reboots = 0
@@ -268,6 +270,8 @@ class FlightStateMachine(Generic[ModeT]):
         self.vertical_loop.reset()
         self.link.gap_until = -math.inf
         self._snapshot_cache = None
+        estimator = self.plant.estimator
+        self.estimator_resets_at_boot = 0 if estimator is None else estimator.resets
         self.streams = self._stream_scheduler(self.fcfg.streams_hz, now)
         self.codec.mav.seq = 0
         self.on_reboot()

@@ -34,13 +34,14 @@ STREAMABLE: dict[str, int] = {
 NAME_OF: dict[int, str] = {msg_id: name for name, msg_id in STREAMABLE.items()}
 
 RIDING: frozenset[int] = frozenset({mavlink.MAVLINK_MSG_ID_ODOMETRY})
-"""Streams that go out with the next other stream at or after their due time, never at an
-instant of their own. ODOMETRY reports the estimate last measured (no measurement of its
-own), so its instant carries nothing; riding on the control streams' instants keeps a
-lockstep flight at the same number of events (an instant of its own adds a pass of the
-mock's loop, and a delivery to the client, 30 times a second). Its rate is kept (due
-times stay drift-free); each one is late by at most the other streams' period, as a
-MAVLink loop that sends on its own ticks sends."""
+"""Streams that go out with the next other stream at or after their due time, while
+another streams at least as fast, rather than at an instant of their own. ODOMETRY reports
+the estimate last measured (no measurement of its own), so its instant carries nothing;
+riding on the control streams' instants keeps a lockstep flight at the same number of
+events (an instant of its own adds a pass of the mock's loop, and a delivery to the
+client, 30 times a second). Its rate is kept (due times stay drift-free); each one is late
+by at most the faster stream's period, as a MAVLink loop that sends on its own ticks
+sends. With no stream as fast, it keeps instants of its own, and its rate."""
 
 # ArduCopter/GCS_Mavlink.cpp: STREAM_EXTENDED_STATUS, STREAM_POSITION, STREAM_EXTRA1,
 # STREAM_EXTRA3 (only the members the mock implements).
@@ -98,15 +99,27 @@ class StreamScheduler:
         self._streams: dict[int, _Stream] = {
             msg_id: _Stream(interval, start_t) for msg_id, interval in self._defaults.items()
         }
-        self._riding = riding
+        self._riders = riding
+        self._riding: frozenset[int] = frozenset()
+        """the riders that ride now: another stream is at least as fast"""
         self.next_due: float = self._earliest()
-        """When the earliest stream that is not riding (:data:`RIDING`) is due (inf when
+        """When the earliest stream that does not ride (:data:`RIDING`) is due (inf when
         none streams); read only."""
 
     def _earliest(self) -> float:
+        """The earliest due time of the streams that do not ride, after deciding which ride."""
+        streams = self._streams
+        fastest = min(
+            (s.interval_s for msg_id, s in streams.items() if msg_id not in self._riders),
+            default=math.inf,
+        )
+        self._riding = frozenset(
+            msg_id for msg_id in self._riders if msg_id in streams
+            and fastest <= streams[msg_id].interval_s
+        )  # fmt: skip
         riding = self._riding
         return min(
-            (s.next_t for msg_id, s in self._streams.items() if msg_id not in riding),
+            (s.next_t for msg_id, s in streams.items() if msg_id not in riding),
             default=math.inf,
         )
 
