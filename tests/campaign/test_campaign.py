@@ -165,7 +165,7 @@ def test_the_local_pool_and_a_dask_cluster_give_the_same_rows(tmp_path: Path) ->
     assert all(r["error"] == "" for r in local)
     with LocalCluster(
         n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
-        scheduler_port=0, dashboard_address=None,
+        scheduler_port=0, dashboard_address=":0",  # (None still serves HTTP on 8787)
     ) as cluster:  # fmt: skip
         remote = run_cluster(plan, specs, address=cluster.scheduler_address)
     assert _same(local, remote)
@@ -203,7 +203,7 @@ def test_a_stopped_cluster_campaign_hands_on_every_flight_that_finished(tmp_path
     seen: list[int] = []
     with LocalCluster(
         n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
-        scheduler_port=0, dashboard_address=None,
+        scheduler_port=0, dashboard_address=":0",  # (None still serves HTTP on 8787)
     ) as cluster, Client(cluster.scheduler_address) as watcher:  # fmt: skip
 
         def flown() -> int:
