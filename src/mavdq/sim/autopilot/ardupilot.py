@@ -44,7 +44,6 @@ from mavdq.sim.autopilot.controls import (
     DirectRates,
     Idle,
 )
-from mavdq.sim.autopilot.guidance import quat_from_yaw
 from mavdq.sim.autopilot.state_machine import EPS
 from mavdq.sim.autopilot.streams import data_stream_members
 
@@ -240,7 +239,7 @@ class ArduPilotAutopilot(MockAutopilot[int]):
         if mode in (STABILIZE, ACRO):
             self.control = Idle()  # no RC: throttle stick at zero
         elif mode == ALT_HOLD:
-            self.control = ClimbRate(0.0, q=quat_from_yaw(self.snapshot().euler[2]))
+            self.control = self.level_here()
         elif mode == GUIDED_NOGPS:
             self._start_angle_control()
         elif mode in (GUIDED, LOITER, POSHOLD, BRAKE):
@@ -253,7 +252,7 @@ class ArduPilotAutopilot(MockAutopilot[int]):
     def _start_angle_control(self) -> None:
         """ModeGuided::angle_control_start: level, zero rates, hold altitude."""
         self.guided_angle = True
-        self.control = ClimbRate(0.0, q=quat_from_yaw(self.snapshot().euler[2]))
+        self.control = self.level_here()
 
     def _guided_reset(self) -> None:
         """``copter.mode_guided.init(true)`` after an invalid target."""
@@ -403,7 +402,7 @@ class ArduPilotAutopilot(MockAutopilot[int]):
                 self.angle_timed_out = True
                 self._set_angle_boost(False)
                 self.vertical_loop.reset()
-                self.control = ClimbRate(0.0, q=quat_from_yaw(self.snapshot().euler[2]))
+                self.control = self.level_here()
         if self.taking_off and not landed and self.takeoff_reached():
             self.taking_off = False  # reached: GUIDED holds the take-off point
         if self.mode == RTL and not self.rtl_descending:

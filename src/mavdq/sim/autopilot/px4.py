@@ -44,12 +44,10 @@ from mavdq.sim.autopilot.commands import (
 )
 from mavdq.sim.autopilot.controls import (
     AttitudeTarget,
-    ClimbRate,
     DirectAttitude,
     DirectRates,
     Idle,
 )
-from mavdq.sim.autopilot.guidance import quat_from_yaw
 
 # px4_custom_mode.h
 MAIN_MANUAL, MAIN_ALTCTL, MAIN_POSCTL, MAIN_AUTO = 1, 2, 3, 4
@@ -265,7 +263,7 @@ class Px4Autopilot(MockAutopilot[Mode]):
         elif mode == POSCTL:  # centred sticks (no RC): hold the position
             self.control = self.hold_here()
         elif mode in (ALTCTL, STABILIZED):  # centred sticks: level, hold the height
-            self.control = ClimbRate(0.0, q=quat_from_yaw(self.snapshot().euler[2]))
+            self.control = self.level_here()
         if changed:
             self.send_message_now(mavlink.MAVLINK_MSG_ID_CURRENT_MODE)  # PX4 sends it on change
 

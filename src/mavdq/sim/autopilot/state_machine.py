@@ -36,7 +36,13 @@ from mavdq.sim.autopilot.controls import (
     Hold,
     Idle,
 )
-from mavdq.sim.autopilot.guidance import HoldTarget, PositionLoop, VerticalLoop, tilt_cosine
+from mavdq.sim.autopilot.guidance import (
+    HoldTarget,
+    PositionLoop,
+    VerticalLoop,
+    quat_from_yaw,
+    tilt_cosine,
+)
 from mavdq.sim.autopilot.telemetry import Snapshot
 
 if TYPE_CHECKING:
@@ -376,6 +382,11 @@ class FlightStateMachine(Generic[ModeT]):
         s = self.snapshot()
         n, e, d = s.position_ned
         return Hold(HoldTarget(n, e, d if down is None else down, s.euler[2], climb_rate_down))
+
+    def level_here(self) -> ClimbRate:
+        """Level at the current heading, zero rates, climb rate 0 (centred sticks in an
+        altitude mode; a GUIDED angle target that timed out)."""
+        return ClimbRate(0.0, q=quat_from_yaw(self.snapshot().euler[2]))
 
     def climb_to(self, altitude: float) -> None:
         """Take off: hold the current position, ``altitude`` metres above home."""
