@@ -24,6 +24,13 @@ def settings() -> EstimateSettings:
     return load_controller_config(X650).estimate
 
 
+def _guard(settings: EstimateSettings) -> EstimateConditioner:
+    """The guard on a link whose autopilot sends a reset counter (PX4's ODOMETRY)."""
+    cond = EstimateConditioner(settings)
+    cond.counter_seen()
+    return cond
+
+
 def hover_track(
     seconds: float, *, noise_m: float = 0.005, seed: int = 0
 ) -> tuple[list[int], np.ndarray]:
@@ -56,7 +63,7 @@ def test_a_half_metre_reset_is_taken_out_and_the_position_stays_continuous(
     k = int(12.0 * RATE_HZ)
     samples[k:, 0] += 0.5  # the EKF snapped 0.5 m north at 12 s
     samples[k:, 1] -= 0.2
-    cond = EstimateConditioner(settings)
+    cond = _guard(settings)
     used = run(cond, times, samples)
     assert len(cond.resets) == 1
     reset = cond.resets[0]
@@ -75,7 +82,7 @@ def test_without_the_guard_the_same_step_reaches_the_controller(
     """The test above can fail: with the gate out of reach, nothing is taken out."""
     times, samples = hover_track(20.0)
     samples[600:, 0] += 0.5
-    cond = EstimateConditioner(settings.model_copy(update={"reset_min_step_m": 100.0}))
+    cond = _guard(settings.model_copy(update={"reset_min_step_m": 100.0}))
     used = run(cond, times, samples)
     assert cond.resets == []
     assert np.abs(np.diff(used[:, 0])).max() > 0.45
@@ -85,7 +92,7 @@ def test_without_the_guard_the_same_step_reaches_the_controller(
 def test_sensor_noise_is_never_a_reset(settings: EstimateSettings, noise_m: float) -> None:
     """0.05 m is the mock's `noisy` scenario: the innovation's σ is learnt, not assumed."""
     times, samples = hover_track(120.0, noise_m=noise_m, seed=3)
-    cond = EstimateConditioner(settings)
+    cond = _guard(settings)
     run(cond, times, samples)
     assert cond.resets == []
 
@@ -93,7 +100,7 @@ def test_sensor_noise_is_never_a_reset(settings: EstimateSettings, noise_m: floa
 def test_a_one_sample_spike_cancels_itself(settings: EstimateSettings) -> None:
     times, samples = hover_track(10.0)
     samples[300, 1] += 0.8
-    cond = EstimateConditioner(settings)
+    cond = _guard(settings)
     used = run(cond, times, samples)
     assert len(cond.resets) == 2
     assert sum(r.step_ned[1] for r in cond.resets) == pytest.approx(0.0, abs=0.03)
@@ -105,7 +112,7 @@ def test_a_reported_reset_is_taken_whatever_its_size(settings: EstimateSettings)
     """ODOMETRY.reset_counter: a 4 cm step, well inside the gate, is still a reset."""
     times, samples = hover_track(10.0)
     samples[400:, 0] += 0.04
-    cond = EstimateConditioner(settings)
+    cond = _guard(settings)
     for i, (t, row) in enumerate(zip(times, samples, strict=True)):
         if i == 400:
             cond.expect_reset()
@@ -122,7 +129,7 @@ def test_a_reported_reset_moves_only_what_stood_out_from_the_noise(
     the counter's ODOMETRY: the height's innovation is noise, and stays in the height."""
     times, samples = hover_track(10.0)
     samples[400:, 0] += 0.04
-    cond = EstimateConditioner(settings)
+    cond = _guard(settings)
     for i, (t, row) in enumerate(zip(times, samples, strict=True)):
         if i == 400 and not jump_first:
             cond.expect_reset()
@@ -141,7 +148,7 @@ def test_a_counter_that_comes_late_takes_the_jump_where_it_was(settings: Estimat
     velocity observer never sees it as motion."""
     times, samples = hover_track(10.0)
     samples[400:, 0] += 0.3
-    cond = EstimateConditioner(settings.model_copy(update={"reset_min_step_m": 100.0}))
+    cond = _guard(settings.model_copy(update={"reset_min_step_m": 100.0}))
     used = []
     for i, (t, row) in enumerate(zip(times, samples, strict=True)):
         used.append(cond.condition(t, tuple(float(v) for v in row)))  # type: ignore[arg-type]
@@ -162,7 +169,7 @@ def test_a_counter_change_after_an_inferred_reset_confirms_it(settings: Estimate
     times, samples = hover_track(10.0)
     samples[400:, 0] += 0.5
     samples[402, 2] += 0.03
-    cond = EstimateConditioner(settings)
+    cond = _guard(settings)
     for i, (t, row) in enumerate(zip(times, samples, strict=True)):
         cond.condition(t, tuple(float(v) for v in row))  # type: ignore[arg-type]
         if i == 402:
@@ -176,7 +183,7 @@ def test_no_reset_is_inferred_across_a_telemetry_gap(settings: EstimateSettings)
     gap = settings.max_gap_s + 0.2
     times = [t + (int(gap * 1000) if i >= 300 else 0) for i, t in enumerate(times)]
     samples[300:, 0] += 0.5  # the vehicle may well have moved in a 0.7 s gap
-    cond = EstimateConditioner(settings)
+    cond = _guard(settings)
     run(cond, times, samples)
     assert cond.resets == []
 
@@ -188,7 +195,7 @@ def test_a_velocity_that_disagrees_with_its_position_is_corrected(
     times, samples = hover_track(25.0)
     t = (np.array(times) - times[0]) / 1000.0
     samples[:, 1] += 0.12 * t
-    cond = EstimateConditioner(settings)
+    cond = _guard(settings)
     used = run(cond, times, samples)
     last_5s = slice(-int(5 * RATE_HZ), None)
     assert used[last_5s, 4].mean() - samples[last_5s, 4].mean() == pytest.approx(0.12, abs=0.01)
@@ -197,7 +204,7 @@ def test_a_velocity_that_disagrees_with_its_position_is_corrected(
 
 def test_a_consistent_estimate_is_left_alone(settings: EstimateSettings) -> None:
     times, samples = hover_track(30.0)
-    cond = EstimateConditioner(settings)
+    cond = _guard(settings)
     used = run(cond, times, samples)
     correction = used[:, 3:] - samples[:, 3:]
     assert np.sqrt(np.mean(correction**2)) < 0.005  # m/s: the noise the observer passes
@@ -239,7 +246,7 @@ def test_a_reported_reset_that_came_before_its_odometry_is_taken_back(
     the gate) is taken out of every later sample, and not taken twice."""
     times, samples = hover_track(10.0)
     samples[400:, 0] += 0.04
-    cond = EstimateConditioner(settings)
+    cond = _guard(settings)
     used = []
     for i, (t, row) in enumerate(zip(times, samples, strict=True)):
         used.append(cond.condition(t, tuple(float(v) for v in row)))  # type: ignore[arg-type]
@@ -257,7 +264,7 @@ def test_a_reported_reset_is_taken_across_a_telemetry_gap(settings: EstimateSett
     gap_ms = int((settings.max_gap_s + 0.3) * 1000)
     times = [t + (gap_ms if i >= 300 else 0) for i, t in enumerate(times)]
     samples[300:, 0] += 0.6
-    cond = EstimateConditioner(settings)
+    cond = _guard(settings)
     for i, (t, row) in enumerate(zip(times, samples, strict=True)):
         if i == 300:
             cond.expect_reset()
@@ -290,7 +297,7 @@ def test_a_reported_reset_that_moves_no_position_moves_nothing(
     realignment after take-off): the next innovation is then noise, and taking it for a
     step would move the mission's frame by it and report a reset that never was."""
     times, samples = hover_track(10.0, noise_m=0.005, seed=5)
-    cond = EstimateConditioner(settings)
+    cond = _guard(settings)
     for i, (t, row) in enumerate(zip(times, samples, strict=True)):
         if i == 400:
             cond.expect_reset()
@@ -319,7 +326,7 @@ def test_an_inferred_reset_absorbs_one_counter_change_and_the_next_is_a_new_rese
     times, samples = hover_track(10.0)
     samples[400:, 0] += 0.5  # inferred from its step
     samples[410:, 2] += 0.06  # inside the gate: only its counter says so
-    cond = EstimateConditioner(settings)
+    cond = _guard(settings)
     _fly(cond, times, samples, (402, 412))
     assert [r.source for r in cond.resets] == ["step", "counter"]
     assert cond.resets[1].step_ned[2] == pytest.approx(0.06, abs=0.02)
@@ -329,7 +336,7 @@ def test_an_inferred_reset_absorbs_one_counter_change_and_the_next_is_a_new_rese
 def test_after_a_reboot_an_old_lifes_reset_confirms_nothing(settings: EstimateSettings) -> None:
     times, samples = hover_track(10.0)
     samples[400:, 0] += 0.5
-    cond = EstimateConditioner(settings)
+    cond = _guard(settings)
     _fly(cond, times, samples, ())
     cond.restart()  # a new time base: time_boot_ms from 1000 again
     again_times, again = hover_track(10.0, seed=1)
@@ -348,7 +355,7 @@ def test_a_second_counter_change_keeps_the_reset_the_first_took(
     times, samples = hover_track(10.0)
     samples[398, 2] += 0.02
     samples[400:, 0] += 0.08
-    cond = EstimateConditioner(settings)
+    cond = _guard(settings)
     _fly(cond, times, samples, (402, 403))
     (reset,) = cond.resets
     assert (reset.source, reset.time_boot_ms) == ("counter", times[400])
@@ -363,7 +370,7 @@ def test_a_reset_during_a_telemetry_gap_announced_after_the_gap_is_taken(
     times, samples = hover_track(10.0)
     times = [t + (800 if i >= 300 else 0) for i, t in enumerate(times)]
     samples[300:, 0] += 0.6
-    cond = EstimateConditioner(settings)
+    cond = _guard(settings)
     _fly(cond, times, samples, (300,))
     (reset,) = cond.resets
     assert (reset.source, reset.time_boot_ms) == ("counter", times[300])
@@ -394,7 +401,7 @@ def test_a_late_counter_judges_the_jump_against_the_noise_before_it(
     against that, the jump would look like noise and the reset would be lost."""
     times, samples = hover_track(10.0)
     samples[400:, 1] += 0.018
-    cond = EstimateConditioner(settings.model_copy(update={"reset_min_step_m": 100.0}))
+    cond = _guard(settings.model_copy(update={"reset_min_step_m": 100.0}))
     _fly(cond, times, samples, (403,))
     (reset,) = cond.resets
     assert (reset.source, reset.time_boot_ms) == ("counter", times[400])

@@ -123,6 +123,9 @@ class EstimateConditioner:
         self._confirmable: int | None = None
         """the index in ``resets`` of the one inferred from its step that no counter change
         has confirmed yet"""
+        self._looking_back = False
+        """the recent samples are kept (:meth:`counter_seen`): only an autopilot that sends
+        a reset counter can ask the guard to go back"""
 
     def restart(self) -> None:
         """Forget the history (an autopilot reboot: a new time base, and a new estimator
@@ -132,6 +135,12 @@ class EstimateConditioner:
         self._counter_reset = False
         self._last_innovation = None
         self._confirmable = None
+
+    def counter_seen(self) -> None:
+        """The autopilot sends a reset counter (PX4's ODOMETRY): keep the recent samples
+        from now on, for :meth:`expect_reset` to go back to. Without one (ArduPilot) that
+        bookkeeping would cost more than the guard itself, for nothing."""
+        self._looking_back = True
 
     def _state(self) -> _GuardState:
         return _GuardState(
@@ -228,6 +237,8 @@ class EstimateConditioner:
 
     def condition(self, time_boot_ms: int, values: Values) -> Values:
         """The sample with every reset taken out and the velocity made consistent."""
+        if not self._looking_back:
+            return self._condition(time_boot_ms, values)
         recent = self._recent
         sample = _Recent(time_boot_ms, values)
         recent.append(sample)

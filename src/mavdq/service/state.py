@@ -182,7 +182,9 @@ class StateAssembler:
             return
         last = self._reset_counter
         self._reset_counter = counter
-        if last is not None and counter != last:
+        if last is None:
+            self.estimate.counter_seen()
+        elif counter != last:
             self.estimate.expect_reset()
 
     @property
