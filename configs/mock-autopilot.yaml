@@ -107,3 +107,5 @@ ardupilot:
     ANGLE_MAX: {type: INT16, value: 3000}          # cdeg
     FS_GCS_ENABLE: {type: INT8, value: 0}
     SYSID_THISMAV: {type: INT16, value: 1}
+    SYSID_MYGCS: {type: INT16, value: 255}         # the ground station's system id
+    SYSID_ENFORCE: {type: INT8, value: 0}          # 1: packets from SYSID_MYGCS (and own id) only

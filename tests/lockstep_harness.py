@@ -31,7 +31,7 @@ from mavdq.preflight import CheckResult, load_preflight_settings, run_checks
 from mavdq.service.flight import FlightOutcome, FlightPlan
 from mavdq.service.lockstep import LockstepTransport, VirtualTimeEventLoop
 from mavdq.service.runner import LinkChoice, fly
-from mavdq.sim.autopilot import build_autopilot
+from mavdq.sim.autopilot import Flavour, build_autopilot
 from mavdq.sim.faults import FaultModel, FaultProfile, FaultyLink, message_id
 from mavdq.sim.lockstep import LockstepMock
 from short_missions import hover_mission, write_mission
@@ -53,13 +53,13 @@ def faulty(loss: float, seed: int) -> FaultModel:
     return model
 
 
-def write_mock_config(tmp_path: Path, **px4: Any) -> Path:
-    """configs/mock-autopilot.yaml with keys of its ``px4`` section replaced
+def write_mock_config(tmp_path: Path, flavour: str = "px4", **section: Any) -> Path:
+    """configs/mock-autopilot.yaml with keys of its ``flavour`` section replaced
     (``params={"NAME": value}`` for parameter values)."""
     data = yaml.safe_load(MOCK_AUTOPILOT.read_text())
-    for name, value in px4.pop("params", {}).items():
-        data["px4"]["params"][name]["value"] = value
-    data["px4"].update(px4)
+    for name, value in section.pop("params", {}).items():
+        data[flavour]["params"][name]["value"] = value
+    data[flavour].update(section)
     path = tmp_path / "mock-autopilot.yaml"
     path.write_text(yaml.safe_dump(data))
     return path
@@ -100,12 +100,15 @@ def preflight_lockstep(
     *,
     autopilot_config: Path = MOCK_AUTOPILOT,
     wrap: Callable[[Transport], Transport] | None = None,
+    flavour: Flavour = "px4",
+    config: ControllerConfig | None = None,
 ) -> list[CheckResult]:
-    """Every preflight check against the PX4 mock, on its virtual clock, over a lossy link
-    (or over ``wrap(transport)`` when given)."""
-    config = load_controller_config(X650)
+    """Every preflight check against the mock (PX4's unless ``flavour`` says), on its
+    virtual clock, over a lossy link (or over ``wrap(transport)`` when given); ``config``
+    instead of configs/x650.yaml."""
+    config = load_controller_config(X650) if config is None else config
     settings = load_preflight_settings()
-    autopilot = build_autopilot("px4", seed=seed, autopilot_config=autopilot_config)
+    autopilot = build_autopilot(flavour, seed=seed, autopilot_config=autopilot_config)
     transport = LockstepTransport(LockstepMock(autopilot))
     loop = VirtualTimeEventLoop(transport)
 

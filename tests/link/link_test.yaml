@@ -1,6 +1,8 @@
 # Link settings for the link layer's tests: short timeouts so failures show fast.
 name: link-tests
 link:
+  system_id: 255
+  component_id: 190
   heartbeat_period_s: 0.2
   connect_timeout_s: 1.0
   target_timeout_s: 1.0

@@ -42,10 +42,13 @@ def test_reads_the_link_section_and_ignores_the_rest() -> None:
         ({"link.command.timeout_s": None}, "link.command.timeout_s: missing required key"),
         ({"link.command.retries": 1.5}, "link.command.retries: "),
         ({"link.heartbeat_period_s": -1.0}, "link.heartbeat_period_s: "),
+        ({"link.system_id": 0}, "link.system_id: "),
+        ({"link.component_id": 256}, "link.component_id: "),
         ({"link.ardupilot.guided_mode": "LOITER"}, "link.ardupilot.guided_mode: "),
         (
             {"link.extra_knob": 3},
-            "link.extra_knob: unknown key; expected one of: heartbeat_period_s",
+            "link.extra_knob: unknown key; expected one of: system_id, component_id, "
+            "heartbeat_period_s",
         ),
     ],
 )

@@ -28,6 +28,7 @@ PX4_CHECKS = [
     "pre-arm checks",
     "ATTITUDE rate",
     "LOCAL_POSITION_NED rate",
+    "MAVLink identity",
 ]
 ARDUPILOT_CHECKS = [
     "autopilot",
@@ -37,6 +38,7 @@ ARDUPILOT_CHECKS = [
     "pre-arm checks",
     "ATTITUDE rate",
     "LOCAL_POSITION_NED rate",
+    "MAVLink identity",
 ]
 
 
@@ -57,7 +59,7 @@ def _version(sim: Sim, flavour: str) -> str:
 def test_px4_mock_is_all_go(px4_sim: Sim) -> None:
     proc = run_preflight("--connect", px4_sim.url, *MEASURE)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "GO: all 7 checks pass" in proc.stdout
+    assert "GO: all 8 checks pass" in proc.stdout
     for name in PX4_CHECKS:
         assert name in proc.stdout
     assert "NO-GO" not in proc.stdout
@@ -107,7 +109,7 @@ def test_a_warning_alone_exits_0_in_the_table_and_in_json(sim: Callable[..., Sim
     table = run_preflight("--connect", s.url, *MEASURE)
     assert table.returncode == 0, table.stdout + table.stderr
     assert "WARN" in table.stdout and "NO-GO" not in table.stdout
-    assert "GO: all 7 checks pass (1 with a warning: param COM_RCL_EXCEPT)" in table.stdout
+    assert "GO: all 8 checks pass (1 with a warning: param COM_RCL_EXCEPT)" in table.stdout
     proc = run_preflight("--connect", s.url, "--json", *MEASURE)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     report = _json(proc)
@@ -147,7 +149,7 @@ def test_ardupilot_guided_params_no_go_until_set(sim: Callable[..., Sim]) -> Non
     assert (shipped["GUID_OPTIONS"]["value"], shipped["GUID_TIMEOUT"]["value"]) == (0, 3.0)
     table = run_preflight("--connect", s.url, *MEASURE)
     assert table.returncode == 1, table.stdout + table.stderr
-    assert "NO-GO: 2 of 7 checks fail (param GUID_OPTIONS, param GUID_TIMEOUT)" in table.stdout, (
+    assert "NO-GO: 2 of 8 checks fail (param GUID_OPTIONS, param GUID_TIMEOUT)" in table.stdout, (
         table.stdout
     )
     assert "param set GUID_OPTIONS 8" in table.stdout

@@ -95,7 +95,7 @@ def test_fly_arms_and_flies_a_stock_px4_without_rc(tmp_path: Path) -> None:
     flown = fly_lockstep(write_short_hover(tmp_path), 0.0, 0, tmp_path / "log")
     assert flown.went, flown.refusal
     assert flown.passed, flown.outcome.report if flown.outcome is not None else None
-    assert "preflight: all 7 checks go" in flown.said
+    assert "preflight: all 8 checks go" in flown.said
     assert not [text for text in flown.said if text.startswith("preflight warning")]
 
 

@@ -34,7 +34,7 @@ from mavdq.errors import UserError
 from mavdq.link.codec import SigningKey
 from mavdq.link.errors import LinkError
 from mavdq.link.mavsdk.messages import attitude_rate, attitude_sample, position_sample
-from mavdq.link.mavsdk.vehicle import MavsdkVehicle, Watched, mavsdk_url
+from mavdq.link.mavsdk.vehicle import MavsdkVehicle, Watched, mavsdk_configuration, mavsdk_url
 from mavdq.mission import load_mission
 from mavdq.service.flight import FlightPlan
 from mavdq.service.runner import LinkChoice, check_link
@@ -123,6 +123,8 @@ def test_hover_through_mavsdk_against_mavdq_sim(px4_sim: int, tmp_path: Path) ->
         str(report_path),
         "--log-dir",
         str(tmp_path / "flights"),
+        "--source-system",  # MAVSDK speaks as mavdq's own ids, not its ground-station 245
+        "42",
     )
     assert result.returncode == 0, result.stdout + result.stderr
     report = json.loads(report_path.read_text())
@@ -261,6 +263,14 @@ async def test_connect_gives_up_after_the_target_timeout() -> None:
 
 
 # --- adapters -----------------------------------------------------------------------------
+
+
+def test_mavsdk_speaks_as_the_configs_ids_or_the_ones_given() -> None:
+    settings = load_controller_config(X650).link
+    default = mavsdk_configuration(settings)
+    assert (default.system_id, default.component_id) == (settings.system_id, settings.component_id)
+    given = mavsdk_configuration(settings, (42, 191))
+    assert (given.system_id, given.component_id) == (42, 191)
 
 
 def test_rate_setpoint_becomes_body_rates_in_deg_per_s() -> None:

@@ -98,6 +98,8 @@ class SharedLink:
         self.member_beat_first = False
         """the member's first HEARTBEAT reached mavdq before any of the autopilot's"""
         self.commands: list[tuple[float, int, float]] = []
+        self.sources: set[tuple[int, int]] = set()
+        """the (system, component) mavdq's COMMAND_LONGs came from"""
         self.setpoints: list[float] = []
         self.events: dict[str, float] = {}
         inner.set_receiver(self._on_bytes)
@@ -112,6 +114,7 @@ class SharedLink:
             for msg in self._up.parse_buffer(data) or ():
                 if msg.get_type() == "COMMAND_LONG":
                     self.commands.append((self._loop.time(), msg.command, msg.param1))
+                    self.sources.add((msg.get_srcSystem(), msg.get_srcComponent()))
         if self._loop.time() < self.cut_until:
             return
         self.inner.send(data)
@@ -250,6 +253,7 @@ def _fly(
     name: str = "flight",
     flavour: Flavour = "px4",
     resume: bool = False,
+    source: tuple[int, int] | None = None,
 ) -> Flown:
     mission_path = write_short_hover(tmp_path, hover_s=hover_s)
     plan = FlightPlan(
@@ -270,7 +274,15 @@ def _fly(
         return links[-1]
 
     said = _Said()
-    outcome = fly(plan, LinkChoice(url=None, mock_autopilot=flavour, mock_link=wrap), said)
+    system, component = source if source is not None else (None, None)
+    link_choice = LinkChoice(
+        url=None,
+        mock_autopilot=flavour,
+        mock_link=wrap,
+        source_system=system,
+        source_component=component,
+    )
+    outcome = fly(plan, link_choice, said)
     (link,) = links
     assert link.armed_at is not None, "the flight never armed"
     autopilot = link.inner.mock.autopilot  # type: ignore[attr-defined]
@@ -527,3 +539,22 @@ def test_re_asserting_stops_once_it_keeps_failing(tmp_path: Path) -> None:
     assert flown.report["link"]["rate_reasserts"] == STREAMS.max_fruitless_reasserts
     gave_up = [line for line in flown.said if "not asking again" in line]
     assert len(gave_up) == 1
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_a_member_sending_as_mavdq_is_warned_of_and_an_id_of_its_own_clears_it(
+    tmp_path: Path, flavour: Flavour
+) -> None:
+    """QGroundControl's 255/190 is mavdq's default too: each would take the autopilot's
+    answers to the other for its own. The flight goes on (a caveat, not a no-go)."""
+    shared = _fly(tmp_path / "shared", QGC, [], hover_s=3.0, flavour=flavour)
+    warned = [t for t in shared.said if t.startswith("preflight warning: MAVLink identity")]
+    assert len(warned) == 1, shared.said
+    assert "mavdq is system 255 component 190" in warned[0]
+    assert "--source-system" in warned[0]
+    assert shared.report["passed"], shared.report
+    assert shared.link.sources == {(255, 190)}
+    own = _fly(tmp_path / "own", QGC, [], hover_s=3.0, flavour=flavour, source=(1, 191))
+    assert not [t for t in own.said if "MAVLink identity" in t], own.said
+    assert own.report["passed"], own.report
+    assert own.link.sources == {(1, 191)}  # and the autopilot answered it there

@@ -336,3 +336,58 @@ def test_heartbeat_system_status_is_standby_on_the_ground_armed_or_not() -> None
     assert beat.system_status == R.MAV_STATE_STANDBY
     takeoff(client, autopilot, 3.0)
     assert of_type(client.run(1.1), "HEARTBEAT")[-1].system_status == R.MAV_STATE_ACTIVE
+
+
+def _param_set(client: Client, name: str, value: float) -> None:
+    client.send(client.mav.param_set_encode(1, 1, name.encode(), value, R.MAV_PARAM_TYPE_REAL32))
+
+
+def _answers(client: Client, system: int, component: int = 190) -> dict[str, int]:
+    """What the mock answers a client speaking as ``system``: a parameter read, a command
+    and a body-rate setpoint in GUIDED, each counted by what came back or what it moved."""
+    speaker = mavlink.MAVLink(None, srcSystem=system, srcComponent=component)
+    client.mock.send(speaker.param_request_read_encode(1, 1, b"GUID_TIMEOUT", -1).pack(speaker))
+    client.mock.send(
+        speaker.command_long_encode(
+            1, 1, R.MAV_CMD_REQUEST_MESSAGE, 0, R.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0
+        ).pack(speaker)
+    )
+    got = client.run(0.2)
+    return {
+        "PARAM_VALUE": len(of_type(got, "PARAM_VALUE")),
+        "COMMAND_ACK": len(of_type(got, "COMMAND_ACK")),
+        "AUTOPILOT_VERSION": len(of_type(got, "AUTOPILOT_VERSION")),
+    }
+
+
+def test_sysid_enforce_drops_every_packet_but_the_ground_stations_and_the_vehicles_own() -> None:
+    """GCS_Common.cpp GCS_MAVLINK::accept_packet: with SYSID_ENFORCE 1 only SYSID_MYGCS and
+    the vehicle's own system id are handled; the rest is dropped without an answer."""
+    client, autopilot = make_ardupilot(estimator_ready_s=0.3)
+    client.run(0.5)
+    answered = {"PARAM_VALUE": 1, "COMMAND_ACK": 1, "AUTOPILOT_VERSION": 1}
+    assert _answers(client, 200) == answered  # SYSID_ENFORCE 0: everyone
+    _param_set(client, "SYSID_MYGCS", 254)  # still from 255, still taken
+    _param_set(client, "SYSID_ENFORCE", 1)
+    assert [m.param_value for m in of_type(client.run(0.1), "PARAM_VALUE")] == [254, 1]
+    assert autopilot.accepted_systems == {254, 1}
+    silent = dict.fromkeys(answered, 0)
+    assert _answers(client, 255) == silent  # the old ground station's id: dropped now
+    assert _answers(client, 200) == silent
+    assert _answers(client, 254) == answered
+    assert _answers(client, 1, R.MAV_COMP_ID_ONBOARD_COMPUTER) == answered  # a companion
+
+    # The mode command and the 100 Hz setpoint (the mock's own fast path) likewise.
+    client.mav.srcSystem = 200
+    assert client.set_mode(GUIDED) == []
+    assert autopilot.mode_name() == "STABILIZE"
+    client.mav.srcSystem = 254
+    assert client.set_mode(GUIDED) == [R.MAV_RESULT_ACCEPTED]
+    client.mav.srcSystem = 200
+    client.attitude_target(0.5, mask=0b1000_0000)  # body rates, attitude ignored
+    client.run(0.05)
+    assert not autopilot.guided_angle
+    client.mav.srcSystem = 254
+    client.attitude_target(0.5, mask=0b1000_0000)
+    client.run(0.05)
+    assert autopilot.guided_angle

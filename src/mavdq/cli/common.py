@@ -70,6 +70,18 @@ def add_link_options(parser: argparse.ArgumentParser, *, verb: str, builtin_mock
     group.add_argument(
         "--sysid", type=int, help=f"{verb} this system id (default: first autopilot heard)"
     )
+    group.add_argument(
+        "--source-system",
+        type=int,
+        metavar="ID",
+        help="mavdq's own MAVLink system id (default: the config's link.system_id, 255)",
+    )
+    group.add_argument(
+        "--source-component",
+        type=int,
+        metavar="ID",
+        help="mavdq's own MAVLink component id (default: the config's link.component_id, 190)",
+    )
     mock = "; with the built-in mock, its flavour (default px4)" if builtin_mock else ""
     group.add_argument(
         "--autopilot",
@@ -131,6 +143,8 @@ def link_choice(args: argparse.Namespace, backend: Backend = "pymavlink") -> Lin
         realtime=args.realtime,
         signing=signing,
         backend=backend,
+        source_system=args.source_system,
+        source_component=args.source_component,
     )
 
 
@@ -153,9 +167,15 @@ def move_into_place(staged: Path, out: Path) -> None:
         raise UserError(f"--out {out}: cannot write it: {exc.strerror}") from None
 
 
-def check_sysid(sysid: int | None) -> None:
-    if sysid is not None and not 1 <= sysid <= 255:
-        raise UserError(f"--sysid {sysid}: expected a MAVLink system id 1..255")
+def check_system_ids(args: argparse.Namespace) -> None:
+    """``--sysid``, ``--source-system`` and ``--source-component``: MAVLink ids, 1..255."""
+    for flag, value, kind in (
+        ("--sysid", args.sysid, "system"),
+        ("--source-system", args.source_system, "system"),
+        ("--source-component", args.source_component, "component"),
+    ):
+        if value is not None and not 1 <= value <= 255:
+            raise UserError(f"{flag} {value}: expected a MAVLink {kind} id 1..255")
 
 
 def check_seed(seed: int) -> None:

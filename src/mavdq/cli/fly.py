@@ -21,7 +21,7 @@ from mavdq.cli.common import (
     add_link_options,
     add_mock_options,
     check_seed,
-    check_sysid,
+    check_system_ids,
     lasting_console,
     link_choice,
     new_flight_folder,
@@ -201,7 +201,7 @@ def _param_assignment(text: str) -> tuple[str, float]:
 
 def _check_options(args: argparse.Namespace) -> None:
     """Option mistakes argparse cannot see, each one line."""
-    check_sysid(args.sysid)
+    check_system_ids(args)
     if args.sysid is not None and args.connect is None:
         raise UserError("--sysid needs --connect (the built-in mock is system 1)")
     if args.set_param and args.backend == "mavsdk":

@@ -23,7 +23,7 @@ from mavdq.cli.common import (
     add_mock_options,
     check_out_file,
     check_seed,
-    check_sysid,
+    check_system_ids,
     link_choice,
     move_into_place,
     new_flight_folder,
@@ -168,7 +168,7 @@ def _fly_identification(
     from mavdq.cli.common import ConsoleUi
     from mavdq.link.connection import parse_connection
 
-    check_sysid(args.sysid)
+    check_system_ids(args)
     check_seed(args.seed)
     link = link_choice(args)
     builtin = args.connect is None

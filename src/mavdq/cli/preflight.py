@@ -10,7 +10,7 @@ import argparse
 import math
 from typing import TYPE_CHECKING, Any
 
-from mavdq.cli.common import ConsoleUi, add_link_options, check_sysid, table_console
+from mavdq.cli.common import ConsoleUi, add_link_options, check_system_ids, table_console
 from mavdq.errors import UserError
 
 if TYPE_CHECKING:
@@ -91,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
 
     _seconds("--wait", args.wait, positive=False)
     _seconds("--measure", args.measure, positive=True)
-    check_sysid(args.sysid)
+    check_system_ids(args)
     config = load_controller_config(resolve_path(args.config))
     settings = load_preflight_settings(resolve_path(args.preflight_config))
     spec = parse_connection(args.connect, args.baud)
@@ -124,7 +124,11 @@ async def _check(
         config.link,
         baud=args.baud,
         sysid=args.sysid,
-        codec=MavlinkCodec(signing=signing),
+        codec=MavlinkCodec(
+            config.link.system_id if args.source_system is None else args.source_system,
+            config.link.component_id if args.source_component is None else args.source_component,
+            signing=signing,
+        ),
     )
     try:
         target = await endpoint.wait_target()  # (its error names a signing mismatch)

@@ -15,6 +15,7 @@ from pydantic import Field, model_validator
 from mavdq.config.strict import NonNegativeFloat, PositiveFloat, StrictModel
 
 Retries = Annotated[int, Field(ge=0, le=20)]
+MavlinkId = Annotated[int, Field(ge=1, le=255)]
 Share = Annotated[float, Field(gt=0.0, lt=1.0)]
 
 
@@ -107,6 +108,14 @@ class StreamSettings(StrictModel):
 
 
 class LinkSettings(StrictModel):
+    system_id: MavlinkId = Field(
+        description="mavdq's own MAVLink system id: what ArduPilot's SYSID_MYGCS "
+        "(MAV_GCS_SYSID from 4.7) names when SYSID_ENFORCE takes packets from it alone"
+    )
+    component_id: MavlinkId = Field(
+        description="mavdq's own MAVLink component id; with system_id, what another member "
+        "of the link must not send as"
+    )
     heartbeat_period_s: PositiveFloat = Field(description="GCS HEARTBEAT period (MAVLink: 1 Hz)")
     connect_timeout_s: PositiveFloat = Field(description="TCP connect timeout")
     target_timeout_s: PositiveFloat = Field(description="wait this long for an autopilot HEARTBEAT")

@@ -106,9 +106,10 @@ class CommandSender:
                 kind=command_name(command),
             )
             if asked.answer is None:
+                why = self.endpoint.unanswered_hint() or "is the link up both ways?"
                 raise CommandTimeout(
                     f"{command_name(command)}: no COMMAND_ACK from system {target.system} after "
-                    f"{asked.attempts} attempt(s) of {wait:g} s — is the link up both ways?",
+                    f"{asked.attempts} attempt(s) of {wait:g} s — {why}",
                     command,
                     None,
                 )

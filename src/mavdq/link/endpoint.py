@@ -188,8 +188,12 @@ class MavlinkEndpoint:
         self.name = name
         self.settings = settings
         self.stats = LinkStats()
-        self.codec = codec if codec is not None else MavlinkCodec()
+        self.codec = (
+            codec if codec is not None else MavlinkCodec(settings.system_id, settings.component_id)
+        )
         self.transport = transport
+        self.answered = False
+        """a COMMAND_ACK addressed to mavdq has arrived: the autopilot takes what it sends"""
         self._sysid = sysid
         self._tlog = tlog
         self._tlog_inbound: list[Message] = []
@@ -215,6 +219,7 @@ class MavlinkEndpoint:
             system_status=mavlink.MAV_STATE_ACTIVE,
             mavlink_version=3,
         )
+        self.subscribe("COMMAND_ACK", self._on_command_ack)
         transport.set_receiver(self._on_bytes)
 
     # --- lifecycle -------------------------------------------------------------
@@ -414,6 +419,37 @@ class MavlinkEndpoint:
                 "unsigned ones: pass --signing-key FILE with its key"
             )
         return ""
+
+    def unanswered_hint(self) -> str:
+        """Why an ArduPilot may answer nothing mavdq sends, while its HEARTBEATs arrive ("" once
+        a COMMAND_ACK came to mavdq, or when the target is no ArduPilot).
+
+        With SYSID_ENFORCE 1 (4.7: MAV_OPTIONS bit 0) ArduPilot drops every packet from a
+        system that is neither its ground station's (SYSID_MYGCS; 4.7: MAV_GCS_SYSID) nor
+        its own, and says nothing back (GCS_Common.cpp GCS_MAVLINK::accept_packet).
+        """
+        target = self._target
+        if (
+            self.answered
+            or target is None
+            or target.autopilot != mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+        ):
+            return ""
+        system = self.codec.mav.srcSystem
+        return (
+            f"nothing mavdq sent was answered: ArduPilot drops every packet from a system "
+            f"other than its ground station's when SYSID_ENFORCE is 1 (MAV_OPTIONS bit 0 from "
+            f"4.7); mavdq is system {system}: pass --source-system with the vehicle's "
+            "SYSID_MYGCS (MAV_GCS_SYSID from 4.7), or its own system id"
+        )
+
+    def _on_command_ack(self, msg: Message, _t: float) -> None:
+        mav = self.codec.mav
+        if msg.target_system in (0, mav.srcSystem) and msg.target_component in (
+            0,
+            mav.srcComponent,
+        ):
+            self.answered = True
 
     def _call(self, callback: MessageCallback, msg: Message, t: float) -> None:
         try:

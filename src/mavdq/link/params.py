@@ -195,7 +195,8 @@ class ParamClient:
             raise ParamError(
                 f"{name}: asked for {asked}, system {target.system} kept {other[-1].value}"
             )
+        why = self.endpoint.unanswered_hint() or "does this autopilot have it?"
         raise ParamError(
             f"{name}: no PARAM_VALUE from system {target.system} after {outcome.attempts} {verb} "
-            f"attempt(s) of {self.settings.timeout_s:g} s — does this autopilot have it?"
+            f"attempt(s) of {self.settings.timeout_s:g} s — {why}"
         )

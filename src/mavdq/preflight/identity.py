@@ -91,7 +91,8 @@ async def check_identity(
             False,
             f"{heard}: no AUTOPILOT_VERSION within {settings.reply_timeout_s:g} s "
             f"({asked.attempts} requests)",
-            "the autopilot did not answer MAV_CMD_REQUEST_MESSAGE(AUTOPILOT_VERSION): check "
+            endpoint.unanswered_hint()
+            or "the autopilot did not answer MAV_CMD_REQUEST_MESSAGE(AUTOPILOT_VERSION): check "
             "that the link carries our commands (GCS HEARTBEAT and COMMAND_LONG reach it), "
             "that the firmware is current, or raise reply_timeout_s in the preflight config",
             {"autopilot": autopilot, "vehicle": vehicle, "requests": asked.attempts},
@@ -112,3 +113,38 @@ async def check_identity(
             values,
         )
     return CheckResult(name, True, detail, values=values)
+
+
+def check_source_identity(endpoint: MavlinkEndpoint) -> CheckResult:
+    """mavdq's own system and component id: a no-go when an ArduPilot answered nothing sent
+    from it (SYSID_ENFORCE), a warning when another member of the link sends as it too (a
+    ground station at QGroundControl's and MAVProxy's 255/190, as mavdq's default), since
+    each then takes the other's answers for its own."""
+    mav = endpoint.codec.mav
+    system, component = mav.srcSystem, mav.srcComponent
+    heard = endpoint.packets_from(system, component)
+    values = {"system": system, "component": component, "packets_as_ours": heard}
+    ours = f"mavdq is system {system} component {component}"
+    unanswered = endpoint.unanswered_hint()
+    if unanswered:
+        return CheckResult(
+            "MAVLink identity",
+            False,
+            f"{ours}; the autopilot answered none of it",
+            unanswered,
+            values,
+        )
+    if heard:
+        return CheckResult(
+            "MAVLink identity",
+            True,
+            f"{ours}, and {heard} packets came from another member of the link as it",
+            "give mavdq an id of its own with --source-system/--source-component (or "
+            "link.system_id/component_id): the autopilot's answers to either one (COMMAND_ACK, "
+            "PARAM_VALUE) reach both as their own",
+            values,
+            warning=True,
+        )
+    return CheckResult(
+        "MAVLink identity", True, f"{ours}; nothing else on the link sends as it", values=values
+    )

@@ -11,7 +11,7 @@ from mavdq.link.endpoint import MavlinkEndpoint
 from mavdq.link.errors import LinkError
 from mavdq.link.profiles import AutopilotProfile
 from mavdq.preflight.budget import check_link_budget
-from mavdq.preflight.identity import check_identity
+from mavdq.preflight.identity import check_identity, check_source_identity
 from mavdq.preflight.params import check_params, check_px4_rc_loss_exception
 from mavdq.preflight.rates import check_rates
 from mavdq.preflight.readiness import Progress, check_readiness
@@ -83,6 +83,9 @@ async def run_checks(
     results += await _guarded(
         "telemetry rates", check_rates(endpoint, profile, config, settings, measure_s, link)
     )
+    identity = check_source_identity(endpoint)  # after the longest listen
+    # An identity the autopilot drops explains every other no-go: it goes first.
+    results.insert(0 if not identity.ok else len(results), identity)
     signed = check_signing(endpoint, signing)
     if signed is not None and signed.ok:
         results.append(signed)

@@ -30,6 +30,7 @@ from mavdq.service.flight import Flight, FlightOutcome, FlightPlan, FlightUi
 from mavdq.service.truth import TrueState
 
 if TYPE_CHECKING:
+    from mavdq.link.settings import LinkSettings
     from mavdq.sim.autopilot.base import MockAutopilot
     from mavdq.sim.autopilot.config import Flavour
 
@@ -58,6 +59,24 @@ class LinkChoice:
     """builds the built-in mock instead of ``build_autopilot(mock_autopilot, mock_scenario,
     mock_seed)``: a campaign's worker reuses the configs it has read, a test flies a plant
     variant (no signing with it)"""
+    source_system: int | None = None
+    """--source-system: mavdq's own system id instead of the config's ``link.system_id``"""
+    source_component: int | None = None
+    """--source-component: likewise for ``link.component_id``"""
+
+    def source_ids(self, settings: LinkSettings) -> tuple[int, int]:
+        """mavdq's own (system, component) on this link."""
+        system = settings.system_id if self.source_system is None else self.source_system
+        component = (
+            settings.component_id if self.source_component is None else self.source_component
+        )
+        return system, component
+
+
+def _codec(plan: FlightPlan, link: LinkChoice) -> MavlinkCodec:
+    """mavdq's end of the link: its own system and component id, signing if asked."""
+    system, component = link.source_ids(plan.config.link)
+    return MavlinkCodec(system, component, signing=link.signing)
 
 
 def write_report(outcome: FlightOutcome, extra_path: Path | None) -> None:
@@ -177,7 +196,7 @@ async def _fly_mavlink(
                     tlog.on_write_error = flight.log_write_failed
                 return await _run(flight)
             except LinkError as exc:
-                hint = endpoint.signing_hint()
+                hint = endpoint.signing_hint() or endpoint.unanswered_hint()
                 if hint and hint not in str(exc):
                     raise LinkError(f"{exc}; {hint}") from None
                 raise
@@ -209,7 +228,7 @@ async def _fly_real(plan: FlightPlan, link: LinkChoice, ui: FlightUi) -> FlightO
             baud=link.baud,
             sysid=link.sysid,
             tlog=tlog,
-            codec=MavlinkCodec(signing=link.signing),
+            codec=_codec(plan, link),
         )
 
     return await _fly_mavlink(plan, open_real, ui)
@@ -259,7 +278,7 @@ def _fly_builtin(plan: FlightPlan, link: LinkChoice, ui: FlightUi) -> FlightOutc
             wrap(transport),
             plan.config.link,
             name=f"built-in mock ({link.mock_autopilot})",
-            codec=MavlinkCodec(signing=link.signing),
+            codec=_codec(plan, link),
             tlog=tlog,
             clock=loop.time,
             wall_clock=lambda: wall0 + loop.time(),
@@ -287,7 +306,13 @@ async def _fly_mavsdk(plan: FlightPlan, link: LinkChoice, ui: FlightUi) -> Fligh
 
     assert link.url is not None
     plan.log_dir.mkdir(parents=True, exist_ok=True)
-    backend = MavsdkBackend(link.url, plan.config, baud=link.baud, sysid=link.sysid)
+    backend = MavsdkBackend(
+        link.url,
+        plan.config,
+        baud=link.baud,
+        sysid=link.sysid,
+        source=link.source_ids(plan.config.link),
+    )
     flight = Flight(plan, backend, ui)
     with mavsdk_log(flight):
         try:

@@ -19,7 +19,7 @@ import time
 from collections.abc import Callable
 from typing import Any, Generic, TypeVar
 
-from mavsdk import Autopilot, ComponentType, Configuration, ConnectionResult, Mavsdk, System
+from mavsdk import Autopilot, Configuration, ConnectionResult, Mavsdk, System
 from mavsdk.plugins.action import Action, ActionResult
 from mavsdk.plugins.offboard import AttitudeRate, Offboard, OffboardError, OffboardResult
 from mavsdk.plugins.param import Param, ParamError
@@ -100,6 +100,17 @@ class Watched(Generic[T]):
             self._waiters.remove(entry)
 
 
+def mavsdk_configuration(
+    settings: LinkSettings, source: tuple[int, int] | None = None
+) -> Configuration:
+    """MAVSDK speaking as ``source`` (system, component), by default the config's
+    ``link.system_id``/``component_id``, and always sending its HEARTBEAT."""
+    system_id, component_id = (
+        source if source is not None else (settings.system_id, settings.component_id)
+    )
+    return Configuration.create_manual(system_id, component_id, True)
+
+
 class MavsdkVehicle:
     """Telemetry in, setpoints and commands out; every callback runs on the event loop."""
 
@@ -131,11 +142,21 @@ class MavsdkVehicle:
 
     @classmethod
     async def connect(
-        cls, url: str, settings: LinkSettings, *, baud: int | None = None, sysid: int | None = None
+        cls,
+        url: str,
+        settings: LinkSettings,
+        *,
+        baud: int | None = None,
+        sysid: int | None = None,
+        source: tuple[int, int] | None = None,
     ) -> MavsdkVehicle:
-        """Open ``url`` and wait for the autopilot (``sysid``, or the first one heard)."""
+        """Open ``url`` and wait for the autopilot (``sysid``, or the first one heard).
+
+        MAVSDK speaks as ``source`` (system, component; default the config's
+        ``link.system_id``/``component_id``), as mavdq's own link would, with its ground
+        station HEARTBEAT: not as MAVSDK's own ground-station default, system 245."""
         target = mavsdk_url(url, baud)
-        sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+        sdk = Mavsdk(mavsdk_configuration(settings, source))
         try:
             result = await asyncio.to_thread(sdk.add_any_connection, target)
             if result != ConnectionResult.SUCCESS:

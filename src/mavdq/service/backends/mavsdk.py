@@ -110,11 +110,14 @@ class MavsdkBackend:
         *,
         baud: int | None = None,
         sysid: int | None = None,
+        source: tuple[int, int] | None = None,
     ) -> None:
         self.url = url
         self.config = config
         self.baud = baud
         self.sysid = sysid
+        self.source = source
+        """mavdq's own (system, component) on the link; None: the config's"""
         self.name = f"{url} (MAVSDK {mavsdk.__version__}, native)"
         self._vehicle: MavsdkVehicle | None = None
         self.latency_ns: list[int] = []
@@ -137,7 +140,7 @@ class MavsdkBackend:
 
     async def connect(self) -> Target:
         vehicle = await MavsdkVehicle.connect(
-            self.url, self.config.link, baud=self.baud, sysid=self.sysid
+            self.url, self.config.link, baud=self.baud, sysid=self.sysid, source=self.source
         )
         self._vehicle = vehicle
         vehicle.require_px4()

@@ -134,6 +134,21 @@ class ArduPilotAutopilot(MockAutopilot[int]):
         self._spool_from: float | None = None
         """when the spool-up after the arming delay began (None: not yet)"""
         self._set_angle_boost(False)
+        self._enforce_gcs_sysid()
+
+    def on_param_changed(self, name: str) -> None:
+        if name in ("SYSID_ENFORCE", "SYSID_MYGCS"):
+            self._enforce_gcs_sysid()
+
+    def _enforce_gcs_sysid(self) -> None:
+        """SYSID_ENFORCE 1: packets only from SYSID_MYGCS and the vehicle's own system id
+        (its companion), the rest dropped without an answer (GCS_Common.cpp
+        GCS_MAVLINK::accept_packet; 4.7 renames them MAV_OPTIONS bit 0 and MAV_GCS_SYSID)."""
+        if int(self.params.get("SYSID_ENFORCE")):
+            gcs = int(self.params.get("SYSID_MYGCS"))
+            self.accepted_systems = frozenset({gcs, self.codec.system_id})
+        else:
+            self.accepted_systems = None
 
     def on_reboot(self) -> None:
         self.mode = STABILIZE

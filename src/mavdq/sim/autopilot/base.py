@@ -68,6 +68,8 @@ class MockAutopilot(EventScheduler, MavlinkHandlers[ModeT], FlightStateMachine[M
         self.params = ParamTable(
             self.fcfg.params, self.param_encoding, float(plant.reported_hover_thrust)
         )
+        self.accepted_systems: frozenset[int] | None = None
+        """the systems whose packets are handled (None: every one); the flavour's rule"""
         self.control_dt = 1.0 / self.common.control_rate_hz
         self._init_scheduler(telemetry_cfg, self.fcfg.streams_hz)
         self._init_state_machine()

@@ -50,6 +50,7 @@ class MavlinkHandlers(Generic[ModeT]):
     land_mode: ModeT
     rtl_mode: ModeT
     _down_until: float
+    accepted_systems: frozenset[int] | None
     estimator_ready: bool
     estimator_resets_at_boot: int
     send: Callable[[Message], None]
@@ -115,14 +116,19 @@ class MavlinkHandlers(Generic[ModeT]):
         if self._down_until > self.plant.t:
             return  # rebooting: nothing is heard
         codec = self.codec
+        # Senders whose packets are handled (None: all), dropped without an answer
+        # otherwise, as ArduPilot's GCS_MAVLINK::accept_packet drops them. RADIO and
+        # RADIO_STATUS, which it always takes, have no handler here.
+        only = self.accepted_systems
         target = codec.attitude_target(data)
         if target is not None:  # the 100 Hz+ setpoint, unpacked without pymavlink
-            self._on_set_attitude_target(target)
+            if only is None or target.src_system in only:
+                self._on_set_attitude_target(target)
             return
         handlers = self._handlers
         for msg in codec.parse(data):  # (decode's fast path has just said "not that")
             handler = handlers.get(msg.get_msgId())  # BAD_DATA (id -1) has none: ignored
-            if handler is not None:
+            if handler is not None and (only is None or msg.get_srcSystem() in only):
                 handler(msg)
 
     def _for_us(self, target_system: int, target_component: int) -> bool:

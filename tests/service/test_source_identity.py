@@ -1,0 +1,107 @@
+"""mavdq's own system and component id on the link (``link.system_id``/``component_id``,
+``--source-system``/``--source-component``), in lockstep on the ArduPilot mock: with
+SYSID_ENFORCE 1, ArduPilot drops every packet from a system other than SYSID_MYGCS and its
+own, without an answer (GCS_Common.cpp GCS_MAVLINK::accept_packet)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from lockstep_harness import (
+    X650,
+    _Quiet,
+    mission_plan,
+    preflight_lockstep,
+    write_mock_config,
+    write_short_hover,
+)
+from mavdq.cli import main
+from mavdq.config import load_controller_config
+from mavdq.errors import UserError
+from mavdq.link import LinkError
+from mavdq.service.flight import FlightPlan
+from mavdq.service.runner import LinkChoice, fly
+from mavdq.sim.autopilot import build_autopilot
+
+GROUND_STATION = 254
+"""the vehicle's SYSID_MYGCS here: not mavdq's default 255"""
+
+
+def _enforcing_config(tmp_path: Path, **params: float) -> Path:
+    """The ArduPilot mock's config with SYSID_ENFORCE 1 and SYSID_MYGCS 254."""
+    params.update(SYSID_ENFORCE=1, SYSID_MYGCS=GROUND_STATION)
+    return write_mock_config(tmp_path, "ardupilot", params=params)
+
+
+def _enforcing(tmp_path: Path) -> LinkChoice:
+    config = _enforcing_config(tmp_path)
+    return LinkChoice(
+        url=None,
+        mock_autopilot="ardupilot",
+        mock_builder=lambda: build_autopilot("ardupilot", autopilot_config=config),
+    )
+
+
+def _plan(tmp_path: Path) -> FlightPlan:
+    return replace(
+        mission_plan(write_short_hover(tmp_path), tmp_path / "log", X650),
+        logs=False,
+        set_params=True,
+    )
+
+
+def test_an_enforcing_ardupilot_answers_nothing_and_the_error_names_the_fix(
+    tmp_path: Path,
+) -> None:
+    with pytest.raises((UserError, LinkError)) as refused:
+        fly(_plan(tmp_path), _enforcing(tmp_path), _Quiet())
+    message = str(refused.value)
+    assert "\n" not in message
+    assert "nothing mavdq sent was answered" in message, message
+    assert "SYSID_ENFORCE" in message and "mavdq is system 255" in message
+    assert "--source-system" in message and "SYSID_MYGCS" in message
+
+
+@pytest.mark.parametrize(
+    ("system", "component"), [(GROUND_STATION, 190), (1, 191)], ids=["its-gcs", "companion"]
+)
+def test_as_its_ground_station_or_its_own_system_mavdq_flies_it(
+    tmp_path: Path, system: int, component: int
+) -> None:
+    link = replace(_enforcing(tmp_path), source_system=system, source_component=component)
+    outcome = fly(_plan(tmp_path), link, _Quiet())
+    assert outcome.report["passed"], outcome.report
+
+
+def test_an_id_outside_1_to_255_is_refused_in_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    for flag, value in (("--source-system", "0"), ("--source-component", "256")):
+        assert main(["fly", "hover", flag, value]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.endswith(
+            f"{flag} {value}: expected a MAVLink "
+            + ("system id 1..255" if flag == "--source-system" else "component id 1..255")
+        ), err
+
+
+def test_preflight_puts_the_dropped_identity_first_and_goes_as_the_ground_station(
+    tmp_path: Path,
+) -> None:
+    mock = _enforcing_config(tmp_path, GUID_OPTIONS=8, GUID_TIMEOUT=1.0)  # no other no-go
+    refused = preflight_lockstep(0.0, 0, autopilot_config=mock, flavour="ardupilot")
+    first = refused[0]
+    assert (first.name, first.ok) == ("MAVLink identity", False), [r.name for r in refused]
+    assert "mavdq is system 255 component 190" in first.detail
+    assert "SYSID_ENFORCE" in first.fix and "--source-system" in first.fix
+    x650 = load_controller_config(X650)
+    as_gcs = x650.model_copy(
+        update={"link": x650.link.model_copy(update={"system_id": GROUND_STATION})}
+    )
+    passed = preflight_lockstep(0.0, 0, autopilot_config=mock, flavour="ardupilot", config=as_gcs)
+    assert all(r.ok and not r.warning for r in passed), [r for r in passed if not r.ok]
+    assert passed[-1].name == "MAVLink identity"
+    assert passed[-1].detail == (
+        "mavdq is system 254 component 190; nothing else on the link sends as it"
+    )
