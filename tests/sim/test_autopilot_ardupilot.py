@@ -171,6 +171,21 @@ def test_a_stream_of_a_message_the_flavour_has_not_is_refused_at_build() -> None
         make_ardupilot(streams_hz={"HEARTBEAT": 1.0, "ESTIMATOR_STATUS": 1.0})
 
 
+def test_odometry_is_not_a_message_ardupilot_sends() -> None:
+    """Its stream table has no ODOMETRY (GCS_Common.cpp mavlink_id_to_ap_message_id): asking
+    for it fails, and nothing comes, where the PX4 face streams it."""
+    with pytest.raises(ValueError, match="ODOMETRY: not a message ardupilot sends"):
+        make_ardupilot(streams_hz={"HEARTBEAT": 1.0, "ODOMETRY": 30.0})
+    client, _ = make_ardupilot(estimator_ready_s=0.1)
+    client.run(0.2)
+    odometry = R.MAVLINK_MSG_ID_ODOMETRY
+    client.command(R.MAV_CMD_SET_MESSAGE_INTERVAL, odometry, 1e6 / 30.0)
+    assert client.ack(R.MAV_CMD_SET_MESSAGE_INTERVAL) == [R.MAV_RESULT_FAILED]
+    client.command(R.MAV_CMD_REQUEST_MESSAGE, odometry)
+    assert client.ack(R.MAV_CMD_REQUEST_MESSAGE) == [R.MAV_RESULT_FAILED]
+    assert not of_type(client.run(0.5), "ODOMETRY")
+
+
 def test_arming_and_guided_are_refused_before_ready_with_failed() -> None:
     client, autopilot = make_ardupilot(estimator_ready_s=1.0)
     client.command(R.MAV_CMD_COMPONENT_ARM_DISARM, 1)

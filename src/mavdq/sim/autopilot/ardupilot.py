@@ -117,6 +117,10 @@ class ArduPilotAutopilot(MockAutopilot[int]):
         | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
         | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
     )
+    # GCS_Common.cpp mavlink_id_to_ap_message_id has no ODOMETRY (ArduPilot takes it in,
+    # for visual odometry, and never sends it): SET_MESSAGE_INTERVAL and REQUEST_MESSAGE
+    # for it fail (set_message_interval, handle_command_request_message).
+    unsent_messages = frozenset({mavlink.MAVLINK_MSG_ID_ODOMETRY})
     arming_refused_result = FAILED
     disarm_refused_text = "Disarm: not landed"
     unknown_arm_action_result = UNSUPPORTED

@@ -43,6 +43,8 @@ class MockAutopilot(EventScheduler, MavlinkHandlers[ModeT], FlightStateMachine[M
     autopilot_type: int = mavlink.MAV_AUTOPILOT_GENERIC
     param_encoding: Encoding = "c_cast"
     capabilities: int = 0
+    unsent_messages: frozenset[int] = frozenset()
+    """messages the flavour never sends: not streamed, refused when asked for (FAILED)"""
     land_mode: ModeT
     """the mode NAV_LAND switches to"""
     rtl_mode: ModeT

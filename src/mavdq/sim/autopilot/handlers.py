@@ -51,6 +51,7 @@ class MavlinkHandlers(Generic[ModeT]):
     rtl_mode: ModeT
     _down_until: float
     accepted_systems: frozenset[int] | None
+    unsent_messages: frozenset[int]
     estimator_ready: bool
     estimator_resets_at_boot: int
     send: Callable[[Message], None]
@@ -96,6 +97,8 @@ class MavlinkHandlers(Generic[ModeT]):
             mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self._build_autopilot_version,
             mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: lambda: telemetry.system_time(self.now),
         }
+        for msg_id in self.unsent_messages:
+            del self._builders[msg_id]
         # The 100 Hz+ streams, framed from field values without a pymavlink message
         # (same bytes as their builders' messages through ``codec.encode``).
         self._framers: dict[int, Callable[[], bytes]] = {
