@@ -88,9 +88,10 @@ link:
   # mavdq's own identity on the link. 255/190 is QGroundControl's and MAVProxy's, and the
   # system ArduPilot takes for its ground station by default (SYSID_MYGCS, MAV_GCS_SYSID
   # from 4.7: with SYSID_ENFORCE=1 it drops every other system's packets). Beside a ground
-  # station on the same link, give mavdq an id of its own (here, or --source-system and
-  # --source-component): e.g. the vehicle's system id with component 191
-  # (MAV_COMP_ID_ONBOARD_COMPUTER), which ArduPilot also takes under SYSID_ENFORCE.
+  # station on the same link, or on a companion computer, give mavdq an id of its own
+  # (here, or --source-system and --source-component): the vehicle's system id with
+  # component 191 (MAV_COMP_ID_ONBOARD_COMPUTER), which ArduPilot also takes under
+  # SYSID_ENFORCE, beats as MAV_TYPE_ONBOARD_CONTROLLER and hides no ground-station loss.
   system_id: 255
   component_id: 190
   heartbeat_period_s: 1.0       # GCS HEARTBEAT, MAVLink's 1 Hz

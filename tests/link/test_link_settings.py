@@ -36,6 +36,14 @@ def test_reads_the_link_section_and_ignores_the_rest() -> None:
     assert settings.ardupilot.guided_mode == "GUIDED"
 
 
+def test_a_config_written_before_mavdqs_own_id_was_a_setting_loads_as_a_ground_station(
+    tmp_path: Path,
+) -> None:
+    path = _write_variant(tmp_path, {"link.system_id": None, "link.component_id": None})
+    settings = load_link_settings(path)
+    assert (settings.system_id, settings.component_id) == (255, 190)
+
+
 @pytest.mark.parametrize(
     ("edit", "says"),
     [

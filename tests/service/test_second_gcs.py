@@ -100,6 +100,8 @@ class SharedLink:
         self.commands: list[tuple[float, int, float]] = []
         self.sources: set[tuple[int, int]] = set()
         """the (system, component) mavdq's COMMAND_LONGs came from"""
+        self.heartbeat_types: set[int] = set()
+        """the MAV_TYPE of mavdq's HEARTBEATs"""
         self.setpoints: list[float] = []
         self.events: dict[str, float] = {}
         inner.set_receiver(self._on_bytes)
@@ -115,6 +117,10 @@ class SharedLink:
                 if msg.get_type() == "COMMAND_LONG":
                     self.commands.append((self._loop.time(), msg.command, msg.param1))
                     self.sources.add((msg.get_srcSystem(), msg.get_srcComponent()))
+        elif kind == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
+            for msg in self._up.parse_buffer(data) or ():
+                if msg.get_type() == "HEARTBEAT":
+                    self.heartbeat_types.add(msg.type)
         if self._loop.time() < self.cut_until:
             return
         self.inner.send(data)
@@ -541,20 +547,37 @@ def test_re_asserting_stops_once_it_keeps_failing(tmp_path: Path) -> None:
     assert len(gave_up) == 1
 
 
-@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
 def test_a_member_sending_as_mavdq_is_warned_of_and_an_id_of_its_own_clears_it(
-    tmp_path: Path, flavour: Flavour
+    tmp_path: Path,
 ) -> None:
     """QGroundControl's 255/190 is mavdq's default too: each would take the autopilot's
-    answers to the other for its own. The flight goes on (a caveat, not a no-go)."""
-    shared = _fly(tmp_path / "shared", QGC, [], hover_s=3.0, flavour=flavour)
+    answers to the other for its own. The flight goes on (a caveat, not a no-go). The rule
+    is the same on either autopilot (tests/service/test_source_identity.py flies
+    ArduPilot's SYSID_ENFORCE)."""
+    shared = _fly(tmp_path / "shared", QGC, [], hover_s=3.0)
     warned = [t for t in shared.said if t.startswith("preflight warning: MAVLink identity")]
     assert len(warned) == 1, shared.said
     assert "mavdq is system 255 component 190" in warned[0]
     assert "--source-system" in warned[0]
     assert shared.report["passed"], shared.report
     assert shared.link.sources == {(255, 190)}
-    own = _fly(tmp_path / "own", QGC, [], hover_s=3.0, flavour=flavour, source=(1, 191))
+    own = _fly(tmp_path / "own", QGC, [], hover_s=3.0, source=(1, 191))
     assert not [t for t in own.said if "MAVLink identity" in t], own.said
     assert own.report["passed"], own.report
     assert own.link.sources == {(1, 191)}  # and the autopilot answered it there
+    # a companion's HEARTBEAT: PX4 does not take it for a ground station
+    assert own.link.heartbeat_types == {mavlink.MAV_TYPE_ONBOARD_CONTROLLER}
+    assert shared.link.heartbeat_types == {mavlink.MAV_TYPE_GCS}
+
+
+def test_a_ground_station_beside_another_is_warned_of_the_failsafe_it_hides(
+    tmp_path: Path,
+) -> None:
+    """mavdq at 254/190 beats as a ground station (MAV_TYPE_GCS) beside QGroundControl:
+    PX4's lost-ground-station failsafe (NAV_DLL_ACT) counts mavdq's HEARTBEATs as well."""
+    flown = _fly(tmp_path, QGC, [], hover_s=3.0, source=(254, 190))
+    warned = [t for t in flown.said if t.startswith("preflight warning: MAVLink identity")]
+    assert len(warned) == 1, flown.said
+    assert "beats as a ground station (MAV_TYPE_GCS), beside another: system 255 " in warned[0]
+    assert "component 191" in warned[0] and "NAV_DLL_ACT" in warned[0]
+    assert flown.report["passed"], flown.report

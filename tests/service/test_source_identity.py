@@ -24,7 +24,7 @@ from mavdq.errors import UserError
 from mavdq.link import LinkError
 from mavdq.service.flight import FlightPlan
 from mavdq.service.runner import LinkChoice, fly
-from mavdq.sim.autopilot import build_autopilot
+from mavdq.sim.autopilot import SigningSetup, build_autopilot
 
 GROUND_STATION = 254
 """the vehicle's SYSID_MYGCS here: not mavdq's default 255"""
@@ -105,3 +105,30 @@ def test_preflight_puts_the_dropped_identity_first_and_goes_as_the_ground_statio
     assert passed[-1].detail == (
         "mavdq is system 254 component 190; nothing else on the link sends as it"
     )
+
+
+def test_a_parameter_the_autopilot_lacks_is_not_blamed_on_the_id(tmp_path: Path) -> None:
+    """A PARAM_VALUE from the target shows it takes mavdq's packets, whatever came before."""
+    plan = replace(_plan(tmp_path), param_sets=(("GUID_TIMEOUT", 1.0), ("NO_SUCH_PARAM", 1.0)))
+    link = LinkChoice(url=None, mock_autopilot="ardupilot")
+    with pytest.raises(UserError) as refused:
+        fly(plan, link, _Quiet())
+    message = str(refused.value)
+    assert "NO_SUCH_PARAM: no PARAM_VALUE" in message and "does this autopilot have it?" in message
+    assert "SYSID_ENFORCE" not in message
+
+
+def test_a_signing_mismatch_is_named_not_the_id(tmp_path: Path) -> None:
+    """An autopilot that signs drops mavdq's unsigned packets too: the signing hint says so,
+    and the SYSID_ENFORCE one stays out of the way."""
+    signing = SigningSetup(b"k" * 32)
+    link = LinkChoice(
+        url=None,
+        mock_autopilot="ardupilot",
+        mock_builder=lambda: build_autopilot("ardupilot", signing=signing),
+    )
+    with pytest.raises(UserError) as refused:
+        fly(_plan(tmp_path), link, _Quiet())
+    message = str(refused.value)
+    assert "--signing-key" in message, message
+    assert "SYSID_ENFORCE" not in message

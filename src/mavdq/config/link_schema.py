@@ -1,9 +1,12 @@
 """Schema of the ``link:`` section of ``configs/*.yaml``: every timeout and retry count of
 the link layer.
 
-Nothing here has a default: a config names each number, so what a flight used is on
-record. It lives in :mod:`mavdq.config` so the controller config can validate it as
-one of its sections; :mod:`mavdq.link.settings` re-exports it.
+Nothing here has a default but mavdq's own MAVLink id: a config names each number, so
+what a flight used is on record. The id came later, and a config written before it keeps
+loading as MAVLink's ground station, 255/190, which is what mavdq always was.
+
+It lives in :mod:`mavdq.config` so the controller config can validate it as one of its
+sections; :mod:`mavdq.link.settings` re-exports it.
 """
 
 from __future__ import annotations
@@ -16,6 +19,10 @@ from mavdq.config.strict import NonNegativeFloat, PositiveFloat, StrictModel
 
 Retries = Annotated[int, Field(ge=0, le=20)]
 MavlinkId = Annotated[int, Field(ge=1, le=255)]
+GCS_SYSTEM_ID = 255
+"""a ground station's system id (QGroundControl, MAVProxy; ArduPilot's default SYSID_MYGCS)"""
+GCS_COMPONENT_ID = 190
+"""MAV_COMP_ID_MISSIONPLANNER, as QGroundControl and MAVProxy use"""
 Share = Annotated[float, Field(gt=0.0, lt=1.0)]
 
 
@@ -109,12 +116,14 @@ class StreamSettings(StrictModel):
 
 class LinkSettings(StrictModel):
     system_id: MavlinkId = Field(
+        default=GCS_SYSTEM_ID,
         description="mavdq's own MAVLink system id: what ArduPilot's SYSID_MYGCS "
-        "(MAV_GCS_SYSID from 4.7) names when SYSID_ENFORCE takes packets from it alone"
+        "(MAV_GCS_SYSID from 4.7) names when SYSID_ENFORCE takes packets from it alone",
     )
     component_id: MavlinkId = Field(
+        default=GCS_COMPONENT_ID,
         description="mavdq's own MAVLink component id; with system_id, what another member "
-        "of the link must not send as"
+        "of the link must not send as",
     )
     heartbeat_period_s: PositiveFloat = Field(description="GCS HEARTBEAT period (MAVLink: 1 Hz)")
     connect_timeout_s: PositiveFloat = Field(description="TCP connect timeout")

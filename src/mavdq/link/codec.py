@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import all as mavlink
 
+from mavdq.config.link_schema import GCS_COMPONENT_ID, GCS_SYSTEM_ID
 from mavdq.link.signing import accept_unsigned, signing_timestamp
 
 if TYPE_CHECKING:
@@ -40,8 +41,6 @@ __all__ = [
     "parse_stream",
 ]
 
-GCS_SYSTEM_ID = 255
-GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER  # 190, as QGroundControl/MAVProxy use
 
 _HEADER_V2 = struct.Struct("<BBBBBBBHB")
 _CRC = struct.Struct("<H")

@@ -71,6 +71,20 @@ SEQ_REORDER_WINDOW = 128
 """A sequence number this far or more "ahead" of the newest is taken as a late packet."""
 
 
+ONBOARD_COMPUTERS = frozenset(range(mavlink.MAV_COMP_ID_ONBOARD_COMPUTER, 195))
+"""MAV_COMP_ID_ONBOARD_COMPUTER..4 (191-194): as one of them mavdq beats as a companion"""
+
+
+def heartbeat_type(component_id: int) -> int:
+    """What mavdq's HEARTBEAT says it is: MAV_TYPE_ONBOARD_CONTROLLER as an onboard
+    computer, else MAV_TYPE_GCS. PX4 takes every MAV_TYPE_GCS HEARTBEAT, on any link, for
+    its ground station (Commander: ``telemetry_status.heartbeat_type_gcs``, NAV_DLL_ACT), so
+    a companion beating as one would hide the real ground station's loss."""
+    if component_id in ONBOARD_COMPUTERS:
+        return int(mavlink.MAV_TYPE_ONBOARD_CONTROLLER)
+    return int(mavlink.MAV_TYPE_GCS)
+
+
 def is_vehicle_heartbeat(msg: Message) -> bool:
     """A HEARTBEAT an autopilot sends, not a ground station's or a companion's.
 
@@ -193,7 +207,8 @@ class MavlinkEndpoint:
         )
         self.transport = transport
         self.answered = False
-        """a COMMAND_ACK addressed to mavdq has arrived: the autopilot takes what it sends"""
+        """the target answered: a COMMAND_ACK addressed to mavdq, or a PARAM_VALUE from it"""
+        self._ground_stations: set[tuple[int, int]] = set()
         self._sysid = sysid
         self._tlog = tlog
         self._tlog_inbound: list[Message] = []
@@ -212,7 +227,7 @@ class MavlinkEndpoint:
         self._target_heartbeat: tuple[Message, float] | None = None
         self._heartbeat_task: asyncio.Task[None] | None = None
         self._gcs_heartbeat = mavlink.MAVLink_heartbeat_message(
-            type=mavlink.MAV_TYPE_GCS,
+            type=heartbeat_type(self.codec.mav.srcComponent),
             autopilot=mavlink.MAV_AUTOPILOT_INVALID,
             base_mode=0,
             custom_mode=0,
@@ -220,6 +235,7 @@ class MavlinkEndpoint:
             mavlink_version=3,
         )
         self.subscribe("COMMAND_ACK", self._on_command_ack)
+        self.subscribe("PARAM_VALUE", self._on_param_value)
         transport.set_receiver(self._on_bytes)
 
     # --- lifecycle -------------------------------------------------------------
@@ -421,27 +437,42 @@ class MavlinkEndpoint:
         return ""
 
     def unanswered_hint(self) -> str:
-        """Why an ArduPilot may answer nothing mavdq sends, while its HEARTBEATs arrive ("" once
-        a COMMAND_ACK came to mavdq, or when the target is no ArduPilot).
+        """Why an ArduPilot may answer nothing mavdq sends while its HEARTBEATs arrive ("" once
+        it answered, with a signing problem, which :meth:`signing_hint` names, or when the
+        target is no ArduPilot).
 
-        With SYSID_ENFORCE 1 (4.7: MAV_OPTIONS bit 0) ArduPilot drops every packet from a
-        system that is neither its ground station's (SYSID_MYGCS; 4.7: MAV_GCS_SYSID) nor
-        its own, and says nothing back (GCS_Common.cpp GCS_MAVLINK::accept_packet).
+        A link that carries nothing to the autopilot looks the same from here as an
+        ArduPilot with SYSID_ENFORCE 1 (4.7: MAV_OPTIONS bit 0): that one drops every packet
+        from a system neither its ground station's (SYSID_MYGCS; 4.7: MAV_GCS_SYSID) nor its
+        own, and says nothing back (GCS_Common.cpp GCS_MAVLINK::accept_packet).
         """
         target = self._target
         if (
             self.answered
             or target is None
             or target.autopilot != mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+            or self.signing_hint()
         ):
             return ""
         system = self.codec.mav.srcSystem
         return (
-            f"nothing mavdq sent was answered: ArduPilot drops every packet from a system "
-            f"other than its ground station's when SYSID_ENFORCE is 1 (MAV_OPTIONS bit 0 from "
-            f"4.7); mavdq is system {system}: pass --source-system with the vehicle's "
-            "SYSID_MYGCS (MAV_GCS_SYSID from 4.7), or its own system id"
+            "nothing mavdq sent was answered: either the link does not carry it to the "
+            "autopilot (udpin: it must send to mavdq's port; serial: TX/RX and baud), or "
+            "ArduPilot drops it: with SYSID_ENFORCE 1 (MAV_OPTIONS bit 0 from 4.7) it takes "
+            f"packets only from SYSID_MYGCS (MAV_GCS_SYSID from 4.7) and its own system id, "
+            f"and mavdq is system {system}: pass --source-system with one of them"
         )
+
+    @property
+    def beats_as_ground_station(self) -> bool:
+        """mavdq's HEARTBEAT says MAV_TYPE_GCS (:func:`heartbeat_type`)."""
+        return bool(self._gcs_heartbeat.type == mavlink.MAV_TYPE_GCS)
+
+    def ground_stations(self) -> list[tuple[int, int]]:
+        """The (system, component) of every other member whose HEARTBEAT says MAV_TYPE_GCS."""
+        mav = self.codec.mav
+        ours = (mav.srcSystem, mav.srcComponent)
+        return sorted(source for source in self._ground_stations if source != ours)
 
     def _on_command_ack(self, msg: Message, _t: float) -> None:
         mav = self.codec.mav
@@ -449,6 +480,12 @@ class MavlinkEndpoint:
             0,
             mav.srcComponent,
         ):
+            self.answered = True
+
+    def _on_param_value(self, msg: Message, _t: float) -> None:
+        # Broadcast, so it may answer another member; a false "answered" only costs the
+        # hint, where a false hint would send the user after the wrong cause.
+        if self.from_target(msg):
             self.answered = True
 
     def _call(self, callback: MessageCallback, msg: Message, t: float) -> None:
@@ -483,9 +520,12 @@ class MavlinkEndpoint:
     # --- target ------------------------------------------------------------------
 
     def _on_heartbeat(self, msg: Message, t: float) -> None:
-        if not is_vehicle_heartbeat(msg):
-            return  # a GCS, a camera, a companion computer: not something to fly
         source = (msg.get_srcSystem(), msg.get_srcComponent())
+        if not is_vehicle_heartbeat(msg):
+            # a GCS, a camera, a companion computer: not something to fly
+            if msg.type == mavlink.MAV_TYPE_GCS:
+                self._ground_stations.add(source)
+            return
         if self._target is None:
             if self._sysid is not None and source[0] != self._sysid:
                 return

@@ -116,27 +116,29 @@ async def check_identity(
 
 
 def check_source_identity(endpoint: MavlinkEndpoint) -> CheckResult:
-    """mavdq's own system and component id: a no-go when an ArduPilot answered nothing sent
-    from it (SYSID_ENFORCE), a warning when another member of the link sends as it too (a
-    ground station at QGroundControl's and MAVProxy's 255/190, as mavdq's default), since
-    each then takes the other's answers for its own."""
+    """mavdq's own system and component id on the link.
+
+    A no-go when an ArduPilot answered nothing mavdq sent (SYSID_ENFORCE, or a link that
+    carries nothing to it). A warning when another member sends as mavdq's own id (a
+    ground station at QGroundControl's and MAVProxy's 255/190, mavdq's default), since each
+    then takes the other's answers for its own; or when mavdq beats as a ground station
+    beside another one, since the autopilot's lost-ground-station failsafe then counts
+    mavdq's HEARTBEATs too."""
     mav = endpoint.codec.mav
     system, component = mav.srcSystem, mav.srcComponent
     heard = endpoint.packets_from(system, component)
+    stations = endpoint.ground_stations()
     values = {"system": system, "component": component, "packets_as_ours": heard}
     ours = f"mavdq is system {system} component {component}"
+    name = "MAVLink identity"
     unanswered = endpoint.unanswered_hint()
     if unanswered:
         return CheckResult(
-            "MAVLink identity",
-            False,
-            f"{ours}; the autopilot answered none of it",
-            unanswered,
-            values,
+            name, False, f"{ours}; the autopilot answered none of it", unanswered, values
         )
     if heard:
         return CheckResult(
-            "MAVLink identity",
+            name,
             True,
             f"{ours}, and {heard} packets came from another member of the link as it",
             "give mavdq an id of its own with --source-system/--source-component (or "
@@ -145,6 +147,18 @@ def check_source_identity(endpoint: MavlinkEndpoint) -> CheckResult:
             values,
             warning=True,
         )
-    return CheckResult(
-        "MAVLink identity", True, f"{ours}; nothing else on the link sends as it", values=values
-    )
+    if stations and endpoint.beats_as_ground_station:
+        other = ", ".join(f"system {s} component {c}" for s, c in stations)
+        return CheckResult(
+            name,
+            True,
+            f"{ours} and beats as a ground station (MAV_TYPE_GCS), beside another: {other}",
+            "while mavdq runs, the autopilot's lost-ground-station failsafe also counts "
+            "mavdq's HEARTBEATs (PX4 every MAV_TYPE_GCS one, NAV_DLL_ACT; ArduPilot those "
+            "from SYSID_MYGCS, FS_GCS_ENABLE) and may not see that one go: on a companion "
+            "computer give mavdq the vehicle's system id and component 191 "
+            "(--source-system/--source-component), which beats as MAV_TYPE_ONBOARD_CONTROLLER",
+            {**values, "ground_stations": other},
+            warning=True,
+        )
+    return CheckResult(name, True, f"{ours}; nothing else on the link sends as it", values=values)

@@ -104,7 +104,10 @@ def mavsdk_configuration(
     settings: LinkSettings, source: tuple[int, int] | None = None
 ) -> Configuration:
     """MAVSDK speaking as ``source`` (system, component), by default the config's
-    ``link.system_id``/``component_id``, and always sending its HEARTBEAT."""
+    ``link.system_id``/``component_id``, and always sending its HEARTBEAT. MAVSDK picks the
+    HEARTBEAT's type from the component id (``component_type_for_component_id``): a ground
+    station's (MAV_TYPE_GCS) for 190, MAV_TYPE_GENERIC for 191, where mavdq's own link
+    beats as MAV_TYPE_ONBOARD_CONTROLLER; neither counts as a ground station."""
     system_id, component_id = (
         source if source is not None else (settings.system_id, settings.component_id)
     )
@@ -153,8 +156,8 @@ class MavsdkVehicle:
         """Open ``url`` and wait for the autopilot (``sysid``, or the first one heard).
 
         MAVSDK speaks as ``source`` (system, component; default the config's
-        ``link.system_id``/``component_id``), as mavdq's own link would, with its ground
-        station HEARTBEAT: not as MAVSDK's own ground-station default, system 245."""
+        ``link.system_id``/``component_id``), as mavdq's own link would, not as MAVSDK's
+        own ground-station default, system 245."""
         target = mavsdk_url(url, baud)
         sdk = Mavsdk(mavsdk_configuration(settings, source))
         try:
