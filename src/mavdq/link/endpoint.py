@@ -283,7 +283,8 @@ class MavlinkEndpoint:
             self._tlog(int(self._wall_clock() * 1e6), data)
 
     def send_heartbeat(self) -> None:
-        """One GCS HEARTBEAT (MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID)."""
+        """One HEARTBEAT of mavdq's own (MAV_AUTOPILOT_INVALID; MAV_TYPE_GCS, or
+        MAV_TYPE_ONBOARD_CONTROLLER as an onboard computer: :func:`heartbeat_type`)."""
         self.send(self._gcs_heartbeat)
 
     def time_boot_ms(self) -> int:
