@@ -21,7 +21,6 @@ from lockstep_harness import (
 from mavdq.cli import main
 from mavdq.config import load_controller_config
 from mavdq.errors import UserError
-from mavdq.link import LinkError
 from mavdq.service.flight import FlightPlan
 from mavdq.service.runner import LinkChoice, fly
 from mavdq.sim.autopilot import SigningSetup, build_autopilot
@@ -56,7 +55,7 @@ def _plan(tmp_path: Path) -> FlightPlan:
 def test_an_enforcing_ardupilot_answers_nothing_and_the_error_names_the_fix(
     tmp_path: Path,
 ) -> None:
-    with pytest.raises((UserError, LinkError)) as refused:
+    with pytest.raises(UserError) as refused:  # a LinkError, printed in one line
         fly(_plan(tmp_path), _enforcing(tmp_path), _Quiet())
     message = str(refused.value)
     assert "\n" not in message

@@ -71,7 +71,9 @@ SEQ_REORDER_WINDOW = 128
 """A sequence number this far or more "ahead" of the newest is taken as a late packet."""
 
 
-ONBOARD_COMPUTERS = frozenset(range(mavlink.MAV_COMP_ID_ONBOARD_COMPUTER, 195))
+ONBOARD_COMPUTERS = frozenset(
+    range(mavlink.MAV_COMP_ID_ONBOARD_COMPUTER, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER4 + 1)
+)
 """MAV_COMP_ID_ONBOARD_COMPUTER..4 (191-194): as one of them mavdq beats as a companion"""
 
 
