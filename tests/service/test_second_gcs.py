@@ -23,13 +23,14 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import all as mavlink
 
-from lockstep_harness import X650, fly_lockstep, write_short_hover
+from lockstep_harness import X650, fly_lockstep, write_mock_config, write_short_hover
 from mavdq.config import load_controller_config
 from mavdq.link.transport import Receiver, Transport
 from mavdq.mission import load_mission
 from mavdq.service.flight import FlightPlan
 from mavdq.service.link_watch import LinkWatch
 from mavdq.service.runner import LinkChoice, fly
+from mavdq.sim.autopilot import build_autopilot
 from mavdq.sim.autopilot.config import Flavour
 from mavdq.sim.faults import message_id
 
@@ -221,6 +222,14 @@ def cut_the_vehicle_radio(seconds: float) -> Action:
     return action
 
 
+def stop_member_heartbeats(link: SharedLink, now: float) -> None:
+    """The member goes (its radio, its laptop): no more HEARTBEATs from it."""
+    link.events["member_gone"] = now
+    if link._beat_handle is not None:
+        link._beat_handle.cancel()
+        link._beat_handle = None
+
+
 def silence_autopilot_heartbeats(link: SharedLink, now: float) -> None:
     """The autopilot's HEARTBEATs stop reaching mavdq; the member's keep coming."""
     link.events["silenced"] = now
@@ -260,6 +269,7 @@ def _fly(
     flavour: Flavour = "px4",
     resume: bool = False,
     source: tuple[int, int] | None = None,
+    mock_params: dict[str, float] | None = None,
 ) -> Flown:
     mission_path = write_short_hover(tmp_path, hover_s=hover_s)
     plan = FlightPlan(
@@ -281,12 +291,17 @@ def _fly(
 
     said = _Said()
     system, component = source if source is not None else (None, None)
+    builder = None
+    if mock_params is not None:
+        mock_config = write_mock_config(tmp_path, flavour, params=mock_params)
+        builder = lambda: build_autopilot(flavour, autopilot_config=mock_config)  # noqa: E731
     link_choice = LinkChoice(
         url=None,
         mock_autopilot=flavour,
         mock_link=wrap,
         source_system=system,
         source_component=component,
+        mock_builder=builder,
     )
     outcome = fly(plan, link_choice, said)
     (link,) = links
@@ -581,3 +596,37 @@ def test_a_ground_station_beside_another_is_warned_of_the_failsafe_it_hides(
     assert "beats as a ground station (MAV_TYPE_GCS), beside another: system 255 " in warned[0]
     assert "component 191" in warned[0] and "NAV_DLL_ACT" in warned[0]
     assert flown.report["passed"], flown.report
+
+
+DLL_LOSS_S = 5.0
+"""COM_DL_LOSS_T here (PX4's least; its default is 10 s)"""
+
+
+@pytest.mark.parametrize(
+    ("source", "failsafe"), [((1, 191), True), ((254, 190), False)], ids=["companion", "gcs"]
+)
+def test_as_a_companion_mavdq_leaves_px4_its_ground_station_loss_failsafe(
+    tmp_path: Path, source: tuple[int, int], failsafe: bool
+) -> None:
+    """NAV_DLL_ACT 1 (Hold): QGroundControl goes 3 s into the hover. Beating as a companion
+    (MAV_TYPE_ONBOARD_CONTROLLER), mavdq leaves PX4 to see it go, and PX4 takes over in
+    Hold after COM_DL_LOSS_T, which mavdq reports. Beating as a ground station, mavdq's
+    own HEARTBEATs keep PX4's link to one alive: no failsafe, and preflight warned of it."""
+    flown = _fly(
+        tmp_path,
+        QGC,
+        [(LOWER_AT_S, stop_member_heartbeats)],
+        hover_s=LOWER_AT_S + DLL_LOSS_S + 4.0,
+        source=source,
+        mock_params={"NAV_DLL_ACT": 1, "COM_DL_LOSS_T": DLL_LOSS_S},
+    )
+    assert "member_gone" in flown.link.events
+    warned = any("MAVLink identity" in t for t in flown.said)
+    assert warned is not failsafe, flown.said
+    taken = _takeovers(flown.report)
+    if failsafe:
+        assert taken and "AUTO.LOITER" in taken[0], flown.report["failsafes"]  # Hold
+        assert not flown.report["passed"]
+    else:
+        assert flown.report["failsafes"] == [], flown.report["failsafes"]
+        assert flown.report["passed"], flown.report

@@ -555,3 +555,55 @@ def test_malformed_input_never_stops_the_autopilot(flavour: str) -> None:
     acks = [m for _, m in client.log if m.get_type() == "COMMAND_ACK"]
     assert len(acks) >= 4  # every command still answered
     assert of_type(client.run(1.1), "HEARTBEAT")  # and it keeps talking
+
+
+def _set_int(client: Client, name: str, value: int) -> None:
+    client.send(
+        client.mav.param_set_encode(
+            1, 1, name.encode(), _bytewise_int(value), R.MAV_PARAM_TYPE_INT32
+        )
+    )
+
+
+def _beat(client: Client, mav_type: int) -> None:
+    client.send(
+        client.mav.heartbeat_encode(mav_type, R.MAV_AUTOPILOT_INVALID, 0, 0, R.MAV_STATE_ACTIVE)
+    )
+
+
+@pytest.mark.parametrize(
+    ("beats_as", "exceptions", "mode"),
+    [
+        pytest.param(R.MAV_TYPE_GCS, 0, "LAND", id="gcs-lost"),
+        pytest.param(R.MAV_TYPE_GCS, 4, "OFFBOARD", id="offboard-excepted"),
+        pytest.param(R.MAV_TYPE_ONBOARD_CONTROLLER, 0, "OFFBOARD", id="never-a-gcs"),
+    ],
+)
+def test_a_lost_ground_station_is_nav_dll_act_after_com_dl_loss_t(
+    beats_as: int, exceptions: int, mode: str
+) -> None:
+    """Commander's data link check: only MAV_TYPE_GCS HEARTBEATs are a ground station's,
+    and the failsafe (NAV_DLL_ACT 3, Land) comes COM_DL_LOSS_T after the last, unless
+    COM_DLL_EXCEPT bit 2 excepts offboard."""
+    client, autopilot = make_px4(estimator_ready_s=0.2)
+    client.run(0.3)
+    _set_int(client, "NAV_DLL_ACT", 3)
+    _set_int(client, "COM_DL_LOSS_T", 5)
+    _set_int(client, "COM_DLL_EXCEPT", exceptions)
+    _beat(client, beats_as)
+    _fly_offboard(client, climb_s=1.0)
+    for _ in range(3):  # the ground station's 1 Hz HEARTBEATs, then none
+        _beat(client, beats_as)
+        client.stream_setpoints(1.0, (0.0, 0.0, 0.0), 0.62)
+    last_beat = client.mock.now - 1.0
+    client.stream_setpoints(3.5, (0.0, 0.0, 0.0), 0.62)
+    assert autopilot.mode_name() == "OFFBOARD"  # 4.5 s after the last one: not yet
+    client.stream_setpoints(1.0, (0.0, 0.0, 0.0), 0.62)
+    assert autopilot.mode_name() == mode
+    lost = [
+        t for t, m in client.log if m.get_type() == "STATUSTEXT" and "ground station lost" in m.text
+    ]
+    if beats_as == R.MAV_TYPE_GCS:
+        assert len(lost) == 1 and 5.0 <= lost[0] - last_beat <= 5.05, (lost, last_beat)
+    else:
+        assert lost == []

@@ -72,6 +72,8 @@ class MockAutopilot(EventScheduler, MavlinkHandlers[ModeT], FlightStateMachine[M
         )
         self.accepted_systems: frozenset[int] | None = None
         """the systems whose packets are handled (None: every one); the flavour's rule"""
+        self.ground_station_heard_at: float | None = None
+        """the last ground station HEARTBEAT (MAV_TYPE_GCS) received (None: never one)"""
         self.control_dt = 1.0 / self.common.control_rate_hz
         self._init_scheduler(telemetry_cfg, self.fcfg.streams_hz)
         self._init_state_machine()

@@ -51,6 +51,7 @@ class MavlinkHandlers(Generic[ModeT]):
     rtl_mode: ModeT
     _down_until: float
     accepted_systems: frozenset[int] | None
+    ground_station_heard_at: float | None
     unsent_messages: frozenset[int]
     estimator_ready: bool
     estimator_resets_at_boot: int
@@ -77,6 +78,7 @@ class MavlinkHandlers(Generic[ModeT]):
             mavlink.MAVLINK_MSG_ID_PARAM_SET: self._on_param_set,
             mavlink.MAVLINK_MSG_ID_SET_MODE: self._on_set_mode_message,
             mavlink.MAVLINK_MSG_ID_REQUEST_DATA_STREAM: self._on_request_data_stream,
+            mavlink.MAVLINK_MSG_ID_HEARTBEAT: self._on_heartbeat,
         }
         self._builders: dict[int, Callable[[], Message | None]] = {
             mavlink.MAVLINK_MSG_ID_HEARTBEAT: self._build_heartbeat,
@@ -133,6 +135,12 @@ class MavlinkHandlers(Generic[ModeT]):
             handler = handlers.get(msg.get_msgId())  # BAD_DATA (id -1) has none: ignored
             if handler is not None and (only is None or msg.get_srcSystem() in only):
                 handler(msg)
+
+    def _on_heartbeat(self, msg: Message) -> None:
+        """A ground station's HEARTBEAT (MAV_TYPE_GCS, from any system) keeps the link to one
+        alive, as PX4's mavlink_receiver.cpp handle_message_heartbeat counts it."""
+        if msg.type == mavlink.MAV_TYPE_GCS:
+            self.ground_station_heard_at = self.now
 
     def _for_us(self, target_system: int, target_component: int) -> bool:
         return target_system in (0, self.codec.system_id) and target_component in (

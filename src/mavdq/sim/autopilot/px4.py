@@ -26,7 +26,9 @@ already absent at arming is no RC-loss failsafe, DESIGN §7), flown with centred
 POSCTL holds the position, ALTCTL and STABILIZED level the vehicle and hold its height
 (real STABILIZED would have no throttle). PX4 1.17 and later carry out NAV_RCL_ACT there
 instead when there is no manual control. PX4's COM_FAIL_ACT_T hold delay before
-Return/Land is not modelled. The mock boots in AUTO.LOITER ("Hold").
+Return/Land is not modelled. A lost ground station (no MAV_TYPE_GCS HEARTBEAT for
+COM_DL_LOSS_T, once one was heard) is NAV_DLL_ACT, off by default as on PX4. The mock boots
+in AUTO.LOITER ("Hold").
 """
 
 from __future__ import annotations
@@ -131,6 +133,8 @@ class Px4Autopilot(MockAutopilot[Mode]):
     def __init__(self, *args: object, **kwargs: object) -> None:
         super().__init__(*args, **kwargs)  # type: ignore[arg-type]
         self.mode: Mode = HOLD
+        self._ground_station_loss_at: float | None = None
+        """the last ground station HEARTBEAT before the loss already acted on"""
         self.plant.set_angle_boost(False)  # PX4 does not boost thrust with tilt (DESIGN §7)
 
     # --- telemetry ------------------------------------------------------------
@@ -322,6 +326,8 @@ class Px4Autopilot(MockAutopilot[Mode]):
 
     def on_reboot(self) -> None:
         self.mode = HOLD
+        self.ground_station_heard_at = None  # Commander starts again, no link yet
+        self._ground_station_loss_at = None
 
     # --- timers and failsafes -------------------------------------------------
 
@@ -331,6 +337,10 @@ class Px4Autopilot(MockAutopilot[Mode]):
         if self.mode == OFFBOARD and not self.offboard_signal():
             self._offboard_lost()
             if not self.armed:  # (its failsafe may disarm; mypy keeps the narrowing above)
+                return  # type: ignore[unreachable]
+        if self._ground_station_lost():
+            self._ground_station_lost_failsafe()
+            if not self.armed:
                 return  # type: ignore[unreachable]
         if self.taken_off_since_arming:
             if landed:
@@ -348,6 +358,44 @@ class Px4Autopilot(MockAutopilot[Mode]):
                 self._enter(HOLD)  # AUTO.TAKEOFF hands over to HOLD
         elif self.mode == RTL and not self.rtl_descending:
             self.rtl_descend_at_home()
+
+    def _ground_station_lost(self) -> bool:
+        """Commander's data link check: no ground station HEARTBEAT for COM_DL_LOSS_T, once
+        one was heard (``_datalink_last_heartbeat_gcs != 0``); once per loss, until one is
+        heard again. (PX4 counts a link's GCS heartbeat for 1.5 s after it came,
+        telemetry_status HEARTBEAT_TIMEOUT_US: the mock's loss comes that much earlier.)"""
+        heard = self.ground_station_heard_at
+        if heard is None:
+            return False
+        if self.now - heard <= self.params.get("COM_DL_LOSS_T"):
+            self._ground_station_loss_at = None
+            return False
+        if self._ground_station_loss_at == heard:
+            return False  # already acted on
+        self._ground_station_loss_at = heard
+        return True
+
+    def _ground_station_lost_failsafe(self) -> None:
+        """failsafe.cpp: gcs_connection_lost → NAV_DLL_ACT (0 disabled, 1 Hold, 2 Return,
+        3 Land, 5 Terminate, 6 Disarm), except in the modes COM_DLL_EXCEPT names (bit 1
+        auto modes, bit 2 Offboard)."""
+        self.statustext(mavlink.MAV_SEVERITY_INFO, "Connection to ground station lost")
+        action = int(self.params.get("NAV_DLL_ACT"))
+        exceptions = int(self.params.get("COM_DLL_EXCEPT"))
+        if action == 0 or (self.mode == OFFBOARD and exceptions & 4):
+            return
+        if self.mode in (HOLD, TAKEOFF, LAND, RTL) and exceptions & 2:
+            return
+        self.statustext(mavlink.MAV_SEVERITY_CRITICAL, "Failsafe: no connection to ground station")
+        if action == 2:
+            self._enter(RTL)
+        elif action == 3:
+            self._enter(LAND)
+        elif action in (5, 6):
+            self._enter(HOLD)
+            self.disarm("ground station loss failsafe")
+        else:  # 1 Hold, and anything unknown
+            self._enter(HOLD)
 
     def _offboard_lost(self) -> None:
         """failsafe.cpp fromOffboardLossActParam (PX4 1.15; module docstring)."""
