@@ -585,17 +585,30 @@ def test_a_member_sending_as_mavdq_is_warned_of_and_an_id_of_its_own_clears_it(
     assert shared.link.heartbeat_types == {mavlink.MAV_TYPE_GCS}
 
 
+@pytest.mark.parametrize(
+    ("flavour", "source", "failsafe"),
+    [
+        # PX4 counts every MAV_TYPE_GCS HEARTBEAT (NAV_DLL_ACT)
+        pytest.param("px4", (254, 190), "NAV_DLL_ACT", id="px4-gcs-254"),
+        # ArduPilot every HEARTBEAT from its ground station's system id (FS_GCS_ENABLE)
+        pytest.param("ardupilot", (255, 191), "FS_GCS_ENABLE", id="ardupilot-255-191"),
+        pytest.param("ardupilot", (254, 190), None, id="ardupilot-gcs-254"),
+    ],
+)
 def test_a_ground_station_beside_another_is_warned_of_the_failsafe_it_hides(
-    tmp_path: Path,
+    tmp_path: Path, flavour: Flavour, source: tuple[int, int], failsafe: str | None
 ) -> None:
-    """mavdq at 254/190 beats as a ground station (MAV_TYPE_GCS) beside QGroundControl:
-    PX4's lost-ground-station failsafe (NAV_DLL_ACT) counts mavdq's HEARTBEATs as well."""
-    flown = _fly(tmp_path, QGC, [], hover_s=3.0, source=(254, 190))
+    """Beside QGroundControl (255/190), mavdq's HEARTBEATs keep the autopilot's link to a
+    ground station alive where the autopilot counts them as that one's."""
+    flown = _fly(tmp_path, QGC, [], hover_s=3.0, flavour=flavour, source=source)
     warned = [t for t in flown.said if t.startswith("preflight warning: MAVLink identity")]
-    assert len(warned) == 1, flown.said
-    assert "beats as a ground station (MAV_TYPE_GCS), beside another: system 255 " in warned[0]
-    assert "component 191" in warned[0] and "NAV_DLL_ACT" in warned[0]
     assert flown.report["passed"], flown.report
+    if failsafe is None:
+        assert warned == [], warned
+        return
+    assert len(warned) == 1, flown.said
+    assert "beside the ground station system 255 component 190" in warned[0]
+    assert failsafe in warned[0] and "component 191" in warned[0]
 
 
 DLL_LOSS_S = 5.0

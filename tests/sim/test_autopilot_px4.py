@@ -571,39 +571,108 @@ def _beat(client: Client, mav_type: int) -> None:
     )
 
 
+def _offboard_with_a_ground_station(client: Client, **params: int) -> float:
+    """NAV_DLL_ACT and friends set, a ground station beating at 1 Hz through an offboard
+    take-off, then silent: the time of its last HEARTBEAT."""
+    for name, value in params.items():
+        _set_int(client, name, value)
+    _beat(client, R.MAV_TYPE_GCS)
+    _fly_offboard(client, climb_s=1.0)
+    for _ in range(3):
+        _beat(client, R.MAV_TYPE_GCS)
+        client.stream_setpoints(1.0, (0.0, 0.0, 0.0), 0.62)
+    return client.mock.now - 1.0
+
+
+def _texts(client: Client, part: str) -> list[float]:
+    return [t for t, m in client.log if m.get_type() == "STATUSTEXT" and part in m.text]
+
+
 @pytest.mark.parametrize(
-    ("beats_as", "exceptions", "mode"),
-    [
-        pytest.param(R.MAV_TYPE_GCS, 0, "LAND", id="gcs-lost"),
-        pytest.param(R.MAV_TYPE_GCS, 4, "OFFBOARD", id="offboard-excepted"),
-        pytest.param(R.MAV_TYPE_ONBOARD_CONTROLLER, 0, "OFFBOARD", id="never-a-gcs"),
-    ],
+    ("exceptions", "mode"),
+    [pytest.param(0, "LAND", id="gcs-lost"), pytest.param(4, "OFFBOARD", id="offboard-excepted")],
 )
 def test_a_lost_ground_station_is_nav_dll_act_after_com_dl_loss_t(
-    beats_as: int, exceptions: int, mode: str
+    exceptions: int, mode: str
 ) -> None:
-    """Commander's data link check: only MAV_TYPE_GCS HEARTBEATs are a ground station's,
-    and the failsafe (NAV_DLL_ACT 3, Land) comes COM_DL_LOSS_T after the last, unless
-    COM_DLL_EXCEPT bit 2 excepts offboard."""
+    """Commander's data link check: the failsafe (NAV_DLL_ACT 3, Land) comes COM_DL_LOSS_T
+    after the last ground station HEARTBEAT, unless COM_DLL_EXCEPT bit 2 excepts offboard."""
     client, autopilot = make_px4(estimator_ready_s=0.2)
     client.run(0.3)
-    _set_int(client, "NAV_DLL_ACT", 3)
-    _set_int(client, "COM_DL_LOSS_T", 5)
-    _set_int(client, "COM_DLL_EXCEPT", exceptions)
-    _beat(client, beats_as)
-    _fly_offboard(client, climb_s=1.0)
-    for _ in range(3):  # the ground station's 1 Hz HEARTBEATs, then none
-        _beat(client, beats_as)
-        client.stream_setpoints(1.0, (0.0, 0.0, 0.0), 0.62)
-    last_beat = client.mock.now - 1.0
+    last_beat = _offboard_with_a_ground_station(
+        client, NAV_DLL_ACT=3, COM_DL_LOSS_T=5, COM_DLL_EXCEPT=exceptions
+    )
+    assert autopilot.armed
     client.stream_setpoints(3.5, (0.0, 0.0, 0.0), 0.62)
     assert autopilot.mode_name() == "OFFBOARD"  # 4.5 s after the last one: not yet
     client.stream_setpoints(1.0, (0.0, 0.0, 0.0), 0.62)
     assert autopilot.mode_name() == mode
-    lost = [
-        t for t, m in client.log if m.get_type() == "STATUSTEXT" and "ground station lost" in m.text
-    ]
-    if beats_as == R.MAV_TYPE_GCS:
-        assert len(lost) == 1 and 5.0 <= lost[0] - last_beat <= 5.05, (lost, last_beat)
-    else:
-        assert lost == []
+    lost = _texts(client, "Connection to ground station lost")
+    assert len(lost) == 1 and 5.0 <= lost[0] - last_beat <= 5.05, (lost, last_beat)
+    _beat(client, R.MAV_TYPE_GCS)
+    client.stream_setpoints(0.1, (0.0, 0.0, 0.0), 0.62)
+    assert len(_texts(client, "GCS connection regained")) == 1
+
+
+def test_with_nav_dll_act_set_px4_arms_only_with_a_ground_station() -> None:
+    """rcAndDataLinkCheck.cpp: NAV_DLL_ACT > 0 requires a ground station at arming, and only
+    a MAV_TYPE_GCS HEARTBEAT is one (a companion's MAV_TYPE_ONBOARD_CONTROLLER is not)."""
+    client, autopilot = make_px4(estimator_ready_s=0.2)
+    client.run(0.3)
+    _set_int(client, "NAV_DLL_ACT", 1)
+    _beat(client, R.MAV_TYPE_ONBOARD_CONTROLLER)
+    client.command(R.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert client.ack(R.MAV_CMD_COMPONENT_ARM_DISARM) != [R.MAV_RESULT_ACCEPTED]
+    assert _texts(client, "Preflight Fail: No connection to the ground")  # (50 characters)
+    _beat(client, R.MAV_TYPE_GCS)
+    client.run(0.05)
+    client.command(R.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert client.ack(R.MAV_CMD_COMPONENT_ARM_DISARM) == [R.MAV_RESULT_ACCEPTED]
+    assert autopilot.armed
+
+
+def test_a_ground_station_lost_while_disarmed_is_said_when_it_goes() -> None:
+    client, autopilot = make_px4(estimator_ready_s=0.2)
+    _set_int(client, "COM_DL_LOSS_T", 5)
+    _beat(client, R.MAV_TYPE_GCS)
+    beat = client.mock.now
+    client.run(6.0)
+    lost = _texts(client, "Connection to ground station lost")
+    assert len(lost) == 1 and 5.0 <= lost[0] - beat <= 5.05 and not autopilot.armed
+
+
+@pytest.mark.parametrize("action", [4, 7])
+def test_nav_dll_act_values_without_an_action_do_nothing(action: int) -> None:
+    """failsafe.cpp fromNavDllOrRclActParam: 4 and 7 (Hold_mode_no_failsafe) are no action."""
+    client, autopilot = make_px4(estimator_ready_s=0.2)
+    client.run(0.3)
+    _offboard_with_a_ground_station(client, NAV_DLL_ACT=action, COM_DL_LOSS_T=5)
+    client.stream_setpoints(5.0, (0.0, 0.0, 0.0), 0.62)
+    assert _texts(client, "Connection to ground station lost")
+    assert autopilot.mode_name() == "OFFBOARD" and autopilot.armed
+    assert not _texts(client, "Failsafe: no connection")
+
+
+def test_a_landing_is_never_taken_over_by_the_ground_station_loss() -> None:
+    """failsafe.cpp dll_loss_ignored_land: NAV_DLL_ACT 2 (Return) would climb back."""
+    client, autopilot = make_px4(estimator_ready_s=0.2)
+    client.run(0.3)
+    _offboard_with_a_ground_station(client, NAV_DLL_ACT=2, COM_DL_LOSS_T=5)
+    client.command(R.MAV_CMD_NAV_LAND)
+    assert client.ack(R.MAV_CMD_NAV_LAND) == [R.MAV_RESULT_ACCEPTED]
+    client.run(5.0)
+    assert _texts(client, "Connection to ground station lost")
+    assert autopilot.mode_name() == "LAND"
+
+
+def test_the_exception_is_judged_by_the_mode_the_user_chose() -> None:
+    """COM_DLL_EXCEPT 4 (offboard): the offboard-loss fallback (POSCTL) stays excepted as
+    offboard; a switch to Hold while the loss lasts is not, and gets NAV_DLL_ACT 3."""
+    client, autopilot = make_px4(estimator_ready_s=0.2)
+    client.run(0.3)
+    _offboard_with_a_ground_station(client, NAV_DLL_ACT=3, COM_DL_LOSS_T=5, COM_DLL_EXCEPT=4)
+    client.run(6.0)  # setpoints and ground station stop together
+    assert autopilot.mode_name() == "POSCTL"
+    client.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 3)  # Hold
+    client.run(0.1)
+    assert autopilot.mode_name() == "LAND"

@@ -121,9 +121,9 @@ def check_source_identity(endpoint: MavlinkEndpoint) -> CheckResult:
     A no-go when an ArduPilot answered nothing mavdq sent (SYSID_ENFORCE, or a link that
     carries nothing to it). A warning when another member sends as mavdq's own id (a
     ground station at QGroundControl's and MAVProxy's 255/190, mavdq's default), since each
-    then takes the other's answers for its own; or when mavdq beats as a ground station
-    beside another one, since the autopilot's lost-ground-station failsafe then counts
-    mavdq's HEARTBEATs too."""
+    then takes the other's answers for its own; or when the autopilot's lost-ground-station
+    failsafe would count mavdq's HEARTBEATs as another ground station's: on PX4 when mavdq
+    beats as MAV_TYPE_GCS, on ArduPilot when it shares that station's system id."""
     mav = endpoint.codec.mav
     system, component = mav.srcSystem, mav.srcComponent
     heard = endpoint.packets_from(system, component)
@@ -147,17 +147,29 @@ def check_source_identity(endpoint: MavlinkEndpoint) -> CheckResult:
             values,
             warning=True,
         )
-    if stations and endpoint.beats_as_ground_station:
-        other = ", ".join(f"system {s} component {c}" for s, c in stations)
+    if endpoint.require_target().autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
+        # ArduPilot counts every HEARTBEAT from its ground station's system id, whatever
+        # its type (GCS_Common.cpp handle_heartbeat: sysid_is_gcs(msg.sysid))
+        hiding = [station for station in stations if station[0] == system]
+        why = (
+            "ArduPilot's lost-ground-station failsafe (FS_GCS_ENABLE) counts every HEARTBEAT "
+            "from that system id, so mavdq's keep it alive"
+        )
+    else:
+        hiding = stations if endpoint.beats_as_ground_station else []
+        why = (
+            "mavdq beats as a ground station (MAV_TYPE_GCS), and PX4's lost-ground-station "
+            "failsafe (NAV_DLL_ACT) counts every such HEARTBEAT, on any link"
+        )
+    if hiding:
+        other = ", ".join(f"system {s} component {c}" for s, c in hiding)
         return CheckResult(
             name,
             True,
-            f"{ours} and beats as a ground station (MAV_TYPE_GCS), beside another: {other}",
-            "while mavdq runs, the autopilot's lost-ground-station failsafe also counts "
-            "mavdq's HEARTBEATs (PX4 every MAV_TYPE_GCS one, NAV_DLL_ACT; ArduPilot those "
-            "from SYSID_MYGCS, FS_GCS_ENABLE) and may not see that one go: on a companion "
-            "computer give mavdq the vehicle's system id and component 191 "
-            "(--source-system/--source-component), which beats as MAV_TYPE_ONBOARD_CONTROLLER",
+            f"{ours}, beside the ground station {other}: {why}, and may not see that one go",
+            "on a companion computer give mavdq the vehicle's system id and component 191 "
+            "(--source-system/--source-component): it then beats as "
+            "MAV_TYPE_ONBOARD_CONTROLLER, under a system id of its own",
             {**values, "ground_stations": other},
             warning=True,
         )

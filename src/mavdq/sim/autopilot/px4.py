@@ -133,8 +133,9 @@ class Px4Autopilot(MockAutopilot[Mode]):
     def __init__(self, *args: object, **kwargs: object) -> None:
         super().__init__(*args, **kwargs)  # type: ignore[arg-type]
         self.mode: Mode = HOLD
-        self._ground_station_loss_at: float | None = None
-        """the last ground station HEARTBEAT before the loss already acted on"""
+        self.intended_mode: Mode = HOLD
+        """the mode the user (a command) chose; a failsafe's mode leaves it as it was"""
+        self._reset_data_link()
         self.plant.set_angle_boost(False)  # PX4 does not boost thrust with tilt (DESIGN §7)
 
     # --- telemetry ------------------------------------------------------------
@@ -245,6 +246,7 @@ class Px4Autopilot(MockAutopilot[Mode]):
                 mavlink.MAV_SEVERITY_CRITICAL, "Switching mode denied: no local position"
             )
             return TEMPORARILY_REJECTED
+        self.intended_mode = mode
         self._enter(mode)
         return ACCEPTED
 
@@ -302,6 +304,7 @@ class Px4Autopilot(MockAutopilot[Mode]):
         if amsl == amsl and abs(amsl) > 1e-3:  # finite and set
             relative = amsl - self.common.home.altitude_m
             altitude = relative if relative > 0.0 else None
+        self.intended_mode = TAKEOFF
         self._enter(TAKEOFF, takeoff_altitude=altitude)
         return ACCEPTED
 
@@ -310,6 +313,9 @@ class Px4Autopilot(MockAutopilot[Mode]):
     def arming_refusal(self) -> str | None:
         if not self.estimator_ready:
             return "Arming denied: system not ready (estimator)"
+        if self.params.get("NAV_DLL_ACT") > 0 and not self.ground_station_connected:
+            # rcAndDataLinkCheck.cpp: with NAV_DLL_ACT set, a ground station is required
+            return "Preflight Fail: No connection to the ground control station"
         if self.mode == OFFBOARD and not self.offboard_signal():
             return "Arming denied: no offboard signal"
         return None
@@ -326,19 +332,27 @@ class Px4Autopilot(MockAutopilot[Mode]):
 
     def on_reboot(self) -> None:
         self.mode = HOLD
+        self.intended_mode = HOLD
         self.ground_station_heard_at = None  # Commander starts again, no link yet
-        self._ground_station_loss_at = None
+        self._reset_data_link()
+
+    def _reset_data_link(self) -> None:
+        self.ground_station_connected = False
+        """Commander's ``not gcs_connection_lost`` (:meth:`_data_link_check`)"""
+        self._ground_station_was_connected = False
+        self._ground_station_failsafe_done = False
 
     # --- timers and failsafes -------------------------------------------------
 
     def tick(self, dt: float, landed: bool) -> None:
+        self._data_link_check()
         if not self.armed:
             return
         if self.mode == OFFBOARD and not self.offboard_signal():
             self._offboard_lost()
             if not self.armed:  # (its failsafe may disarm; mypy keeps the narrowing above)
                 return  # type: ignore[unreachable]
-        if self._ground_station_lost():
+        if not self.ground_station_connected:
             self._ground_station_lost_failsafe()
             if not self.armed:
                 return  # type: ignore[unreachable]
@@ -355,47 +369,61 @@ class Px4Autopilot(MockAutopilot[Mode]):
                 return
         if self.mode == TAKEOFF and not landed:
             if self.takeoff_reached():
-                self._enter(HOLD)  # AUTO.TAKEOFF hands over to HOLD
+                self.intended_mode = HOLD  # AUTO.TAKEOFF hands over to HOLD (COM_TAKEOFF_ACT 0)
+                self._enter(HOLD)
         elif self.mode == RTL and not self.rtl_descending:
             self.rtl_descend_at_home()
 
-    def _ground_station_lost(self) -> bool:
-        """Commander's data link check: no ground station HEARTBEAT for COM_DL_LOSS_T, once
-        one was heard (``_datalink_last_heartbeat_gcs != 0``); once per loss, until one is
-        heard again. (PX4 counts a link's GCS heartbeat for 1.5 s after it came,
-        telemetry_status HEARTBEAT_TIMEOUT_US: the mock's loss comes that much earlier.)"""
+    def _data_link_check(self) -> None:
+        """Commander's data link check: connected while a ground station HEARTBEAT came within
+        COM_DL_LOSS_T, lost from boot until one comes (``gcs_connection_lost`` starts true),
+        and said when a connection goes or comes back. (PX4 counts a link's GCS heartbeat
+        for 2.5 s after it came, telemetry_status HEARTBEAT_TIMEOUT_US, 1.5 s in older
+        releases: its loss comes that much later than the mock's.)"""
         heard = self.ground_station_heard_at
-        if heard is None:
-            return False
-        if self.now - heard <= self.params.get("COM_DL_LOSS_T"):
-            self._ground_station_loss_at = None
-            return False
-        if self._ground_station_loss_at == heard:
-            return False  # already acted on
-        self._ground_station_loss_at = heard
-        return True
+        connected = heard is not None and self.now - heard <= self.params.get("COM_DL_LOSS_T")
+        if connected == self.ground_station_connected:
+            return
+        self.ground_station_connected = connected
+        if connected:
+            self._ground_station_failsafe_done = False
+            if self._ground_station_was_connected:
+                self.statustext(mavlink.MAV_SEVERITY_INFO, "GCS connection regained")
+            self._ground_station_was_connected = True
+        else:
+            self.statustext(mavlink.MAV_SEVERITY_INFO, "Connection to ground station lost")
 
     def _ground_station_lost_failsafe(self) -> None:
-        """failsafe.cpp: gcs_connection_lost → NAV_DLL_ACT (0 disabled, 1 Hold, 2 Return,
-        3 Land, 5 Terminate, 6 Disarm), except in the modes COM_DLL_EXCEPT names (bit 1
-        auto modes, bit 2 Offboard)."""
-        self.statustext(mavlink.MAV_SEVERITY_INFO, "Connection to ground station lost")
+        """failsafe.cpp: while the ground station is lost, NAV_DLL_ACT (1 Hold, 2 Return,
+        3 Land, 5 Terminate, 6 Disarm; 0, 4, 7 and the rest: nothing, as
+        ``fromNavDllOrRclActParam``'s default), once per loss. Never in a landing
+        (``dll_loss_ignored_land``), nor in the modes COM_DLL_EXCEPT names (bit 1 auto
+        modes, bit 2 Offboard), judged by the mode the user chose, not the one a failsafe
+        flies: an offboard-loss fallback to POSCTL stays excepted as offboard."""
+        if self._ground_station_failsafe_done:
+            return
         action = int(self.params.get("NAV_DLL_ACT"))
+        if action not in (1, 2, 3, 5, 6):
+            return
         exceptions = int(self.params.get("COM_DLL_EXCEPT"))
-        if action == 0 or (self.mode == OFFBOARD and exceptions & 4):
+        intended = self.intended_mode
+        if intended == LAND or self.mode == LAND or (self.mode == RTL and action == 1):
+            return  # a landing, or another failsafe's action at least as severe (Hold < RTL < Land)
+        if intended == OFFBOARD and exceptions & 4:
             return
-        if self.mode in (HOLD, TAKEOFF, LAND, RTL) and exceptions & 2:
+        if intended in (HOLD, TAKEOFF, RTL) and exceptions & 2:
             return
+        self._ground_station_failsafe_done = True
         self.statustext(mavlink.MAV_SEVERITY_CRITICAL, "Failsafe: no connection to ground station")
         if action == 2:
             self._enter(RTL)
         elif action == 3:
             self._enter(LAND)
-        elif action in (5, 6):
+        elif action == 1:
+            self._enter(HOLD)
+        else:  # 5 Terminate, 6 Disarm
             self._enter(HOLD)
             self.disarm("ground station loss failsafe")
-        else:  # 1 Hold, and anything unknown
-            self._enter(HOLD)
 
     def _offboard_lost(self) -> None:
         """failsafe.cpp fromOffboardLossActParam (PX4 1.15; module docstring)."""
