@@ -131,3 +131,26 @@ def test_a_signing_mismatch_is_named_not_the_id(tmp_path: Path) -> None:
     message = str(refused.value)
     assert "--signing-key" in message, message
     assert "SYSID_ENFORCE" not in message
+
+
+def test_a_px4_that_requires_a_ground_station_is_not_blamed_on_its_estimate(
+    tmp_path: Path,
+) -> None:
+    """NAV_DLL_ACT 1 and nobody beating as a ground station (mavdq as a companion): PX4's
+    pre-arm checks fail with the estimate valid, and fly says that, not "no estimate"."""
+    mock = write_mock_config(tmp_path, params={"NAV_DLL_ACT": 1})
+    plan = _plan(tmp_path)
+    plan.config = plan.config.model_copy(
+        update={"flight": plan.config.flight.model_copy(update={"estimate_timeout_s": 5.0})}
+    )
+    link = LinkChoice(
+        url=None,
+        mock_builder=lambda: build_autopilot("px4", autopilot_config=mock),
+        source_system=1,
+        source_component=191,
+    )
+    with pytest.raises(UserError) as refused:
+        fly(plan, link, _Quiet())
+    message = str(refused.value)
+    assert message.startswith("the autopilot's pre-arm checks still fail after 5 s"), message
+    assert "estimate is valid" in message and "estimator running" not in message

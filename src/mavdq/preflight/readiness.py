@@ -87,6 +87,10 @@ def prearm_verdict(sys_status: Message | None) -> tuple[bool | None, str]:
     return False, "pre-arm checks fail"
 
 
+PREARM_FAILING = "pre-arm checks fail (SYS_STATUS)"
+""":func:`estimate_not_ready` when the estimate is valid and only the pre-arm bit fails"""
+
+
 def estimate_not_ready(flags_msg: Message | None, sys_status: Message | None) -> str:
     """Why the estimate must not be flown on yet ("" when it may): the one rule ``fly``
     waits on and ``preflight`` judges by (:func:`flags_verdict`, :func:`prearm_verdict`).
@@ -99,7 +103,7 @@ def estimate_not_ready(flags_msg: Message | None, sys_status: Message | None) ->
         if not ok:
             return detail
     if sys_status is not None and prearm_verdict(sys_status)[0] is False:
-        return "pre-arm checks fail (SYS_STATUS)"
+        return PREARM_FAILING
     return ""
 
 

@@ -26,6 +26,7 @@ from mavdq.link.connection import ConnectionSpec
 from mavdq.link.errors import CommandRejected, LinkError
 from mavdq.link.profiles.base import ParamProblem
 from mavdq.mission import CompiledMission, Mission, compile_mission
+from mavdq.preflight.readiness import PREARM_FAILING
 from mavdq.service.backend import FlightBackend
 from mavdq.service.geofence import Fence, FenceGuard, Motion, fence_brake
 from mavdq.service.loop import ControlLoop, LoopMode, LoopStats, TickRecord
@@ -290,6 +291,15 @@ class Flight:
         while missing := self.backend.estimate_missing(state):
             remaining = deadline - clock.time()
             if remaining <= 0:
+                if missing == PREARM_FAILING:
+                    # not the estimate: a check of the autopilot's own (a ground station
+                    # PX4 requires with NAV_DLL_ACT set, a calibration, a switch)
+                    raise UserError(
+                        f"the autopilot's pre-arm checks still fail after {limit:g} s "
+                        "(SYS_STATUS), though its estimate is valid: fix what it reports "
+                        "(`mavdq preflight`, QGroundControl's arming checks, MAVProxy's "
+                        "PreArm messages) (flight.estimate_timeout_s)"
+                    )
                 raise UserError(
                     f"no valid position estimate within {limit:g} s ({missing}); "
                     "is the autopilot's estimator running? (flight.estimate_timeout_s)"
