@@ -585,61 +585,63 @@ def test_a_member_sending_as_mavdq_is_warned_of_and_an_id_of_its_own_clears_it(
     assert shared.link.heartbeat_types == {mavlink.MAV_TYPE_GCS}
 
 
+def test_on_ardupilot_another_system_id_is_no_ground_station_whatever_it_beats_as(
+    tmp_path: Path,
+) -> None:
+    """ArduPilot counts the HEARTBEATs of its ground station's system id alone (255 here,
+    SYSID_MYGCS): mavdq at 254/190 beats as MAV_TYPE_GCS beside QGroundControl and hides
+    nothing, so preflight does not warn (on PX4 it would: the test below)."""
+    flown = _fly(tmp_path, QGC, [], hover_s=3.0, flavour="ardupilot", source=(254, 190))
+    assert not [t for t in flown.said if "MAVLink identity" in t], flown.said
+    assert flown.report["passed"], flown.report
+
+
+GCS_LOSS_S = 5.0
+"""PX4's COM_DL_LOSS_T (its least; default 10 s), ArduPilot's FS_GCS_TIMEOUT (its default)"""
+GCS_LOSS_PARAMS: dict[str, dict[str, float]] = {
+    "px4": {"NAV_DLL_ACT": 1, "COM_DL_LOSS_T": GCS_LOSS_S},  # Hold
+    "ardupilot": {"FS_GCS_ENABLE": 5, "FS_GCS_TIMEOUT": GCS_LOSS_S},  # Land
+}
+
+
 @pytest.mark.parametrize(
     ("flavour", "source", "failsafe"),
     [
-        # PX4 counts every MAV_TYPE_GCS HEARTBEAT (NAV_DLL_ACT)
-        pytest.param("px4", (254, 190), "NAV_DLL_ACT", id="px4-gcs-254"),
-        # ArduPilot every HEARTBEAT from its ground station's system id (FS_GCS_ENABLE)
-        pytest.param("ardupilot", (255, 191), "FS_GCS_ENABLE", id="ardupilot-255-191"),
-        pytest.param("ardupilot", (254, 190), None, id="ardupilot-gcs-254"),
+        pytest.param("px4", (1, 191), "AUTO.LOITER", id="px4-companion"),
+        pytest.param("px4", (254, 190), None, id="px4-as-a-gcs"),
+        pytest.param("ardupilot", (1, 191), "LAND", id="ardupilot-companion"),
+        pytest.param("ardupilot", (255, 191), None, id="ardupilot-gcs-system-id"),
     ],
 )
-def test_a_ground_station_beside_another_is_warned_of_the_failsafe_it_hides(
+def test_as_a_companion_mavdq_leaves_the_autopilot_its_ground_station_loss_failsafe(
     tmp_path: Path, flavour: Flavour, source: tuple[int, int], failsafe: str | None
 ) -> None:
-    """Beside QGroundControl (255/190), mavdq's HEARTBEATs keep the autopilot's link to a
-    ground station alive where the autopilot counts them as that one's."""
-    flown = _fly(tmp_path, QGC, [], hover_s=3.0, flavour=flavour, source=source)
-    warned = [t for t in flown.said if t.startswith("preflight warning: MAVLink identity")]
-    assert flown.report["passed"], flown.report
-    if failsafe is None:
-        assert warned == [], warned
-        return
-    assert len(warned) == 1, flown.said
-    assert "beside the ground station system 255 component 190" in warned[0]
-    assert failsafe in warned[0] and "component 191" in warned[0]
-
-
-DLL_LOSS_S = 5.0
-"""COM_DL_LOSS_T here (PX4's least; its default is 10 s)"""
-
-
-@pytest.mark.parametrize(
-    ("source", "failsafe"), [((1, 191), True), ((254, 190), False)], ids=["companion", "gcs"]
-)
-def test_as_a_companion_mavdq_leaves_px4_its_ground_station_loss_failsafe(
-    tmp_path: Path, source: tuple[int, int], failsafe: bool
-) -> None:
-    """NAV_DLL_ACT 1 (Hold): QGroundControl goes 3 s into the hover. Beating as a companion
-    (MAV_TYPE_ONBOARD_CONTROLLER), mavdq leaves PX4 to see it go, and PX4 takes over in
-    Hold after COM_DL_LOSS_T, which mavdq reports. Beating as a ground station, mavdq's
-    own HEARTBEATs keep PX4's link to one alive: no failsafe, and preflight warned of it."""
+    """QGroundControl (255/190) goes 3 s into the hover. As a companion (the vehicle's system
+    id, component 191) mavdq leaves the autopilot to see it go: PX4's NAV_DLL_ACT (Hold)
+    and ArduPilot's FS_GCS_ENABLE (Land) take over after their timeouts, and mavdq reports
+    it. Counted as a ground station (PX4: it beats as MAV_TYPE_GCS; ArduPilot: it has the
+    ground station's system id), its own HEARTBEATs keep that link alive: no failsafe, and
+    preflight warned of it."""
     flown = _fly(
         tmp_path,
         QGC,
         [(LOWER_AT_S, stop_member_heartbeats)],
-        hover_s=LOWER_AT_S + DLL_LOSS_S + 4.0,
+        hover_s=LOWER_AT_S + GCS_LOSS_S + 4.0,
+        flavour=flavour,
         source=source,
-        mock_params={"NAV_DLL_ACT": 1, "COM_DL_LOSS_T": DLL_LOSS_S},
+        mock_params=GCS_LOSS_PARAMS[flavour],
     )
     assert "member_gone" in flown.link.events
-    warned = any("MAVLink identity" in t for t in flown.said)
-    assert warned is not failsafe, flown.said
+    warned = [t for t in flown.said if t.startswith("preflight warning: MAVLink identity")]
     taken = _takeovers(flown.report)
-    if failsafe:
-        assert taken and "AUTO.LOITER" in taken[0], flown.report["failsafes"]  # Hold
+    if failsafe is not None:
+        assert warned == [], warned
+        assert taken and f"switched to {failsafe}" in taken[0], flown.report["failsafes"]
         assert not flown.report["passed"]
-    else:
-        assert flown.report["failsafes"] == [], flown.report["failsafes"]
-        assert flown.report["passed"], flown.report
+        return
+    assert len(warned) == 1, flown.said
+    assert "beside the ground station system 255 component 190" in warned[0]
+    counted_by = "NAV_DLL_ACT" if flavour == "px4" else "FS_GCS_ENABLE"
+    assert counted_by in warned[0] and "component 191" in warned[0]
+    assert flown.report["failsafes"] == [], flown.report["failsafes"]
+    assert flown.report["passed"], flown.report

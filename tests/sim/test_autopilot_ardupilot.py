@@ -406,3 +406,30 @@ def test_sysid_enforce_drops_every_packet_but_the_ground_stations_and_the_vehicl
     client.attitude_target(0.5, mask=0b1000_0000)
     client.run(0.05)
     assert autopilot.guided_angle
+
+
+def test_a_lost_ground_station_is_fs_gcs_enable_and_only_sysid_mygcs_counts() -> None:
+    """events.cpp failsafe_gcs_check: FS_GCS_TIMEOUT after the last HEARTBEAT from
+    SYSID_MYGCS's system (whatever its type; a MAV_TYPE_GCS from another system is no
+    ground station of this vehicle), FS_GCS_ENABLE 1 returns to launch."""
+    client, autopilot = ready_in_guided()
+    _param_set(client, "FS_GCS_ENABLE", 1)
+    _param_set(client, "FS_GCS_TIMEOUT", 5.0)
+    takeoff(client, autopilot, altitude=2.0)
+    other = mavlink.MAVLink(None, srcSystem=200, srcComponent=190)
+    ours = mavlink.MAVLink(None, srcSystem=255, srcComponent=191)  # a companion's type
+    companion = R.MAV_TYPE_ONBOARD_CONTROLLER
+    for _ in range(3):
+        client.mock.send(ours.heartbeat_encode(companion, 8, 0, 0, 4).pack(ours))
+        client.run(1.0)
+    last = client.mock.now - 1.0
+    got: list[Any] = []
+    while client.mock.now < last + 4.9:
+        client.mock.send(other.heartbeat_encode(R.MAV_TYPE_GCS, 8, 0, 0, 4).pack(other))
+        got += client.run(0.5)
+    assert autopilot.mode_name() == "GUIDED"
+    got += client.run(0.3)
+    assert autopilot.mode_name() == "RTL"
+    assert [m.text for m in of_type(got, "STATUSTEXT")] == ["GCS Failsafe"]
+    client.mock.send(ours.heartbeat_encode(companion, 8, 0, 0, 4).pack(ours))
+    assert "GCS Failsafe Cleared" in [m.text for m in of_type(client.run(0.1), "STATUSTEXT")]

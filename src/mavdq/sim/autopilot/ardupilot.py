@@ -138,11 +138,18 @@ class ArduPilotAutopilot(MockAutopilot[int]):
         self._spool_from: float | None = None
         """when the spool-up after the arming delay began (None: not yet)"""
         self._set_angle_boost(False)
+        self.failsafe_gcs = False
+        """Copter's failsafe.gcs: the ground station is lost (FS_GCS_ENABLE set)"""
         self._enforce_gcs_sysid()
 
     def on_param_changed(self, name: str) -> None:
         if name in ("SYSID_ENFORCE", "SYSID_MYGCS"):
             self._enforce_gcs_sysid()
+
+    def from_ground_station(self, msg: Message) -> bool:
+        """Any HEARTBEAT from SYSID_MYGCS's system, whatever its type (GCS_Common.cpp
+        handle_heartbeat: ``sysid_is_gcs(msg.sysid)``, then ``sysid_mygcs_seen``)."""
+        return bool(msg.get_srcSystem() == int(self.params.get("SYSID_MYGCS")))
 
     def _enforce_gcs_sysid(self) -> None:
         """SYSID_ENFORCE 1: packets only from SYSID_MYGCS and the vehicle's own system id
@@ -160,6 +167,8 @@ class ArduPilotAutopilot(MockAutopilot[int]):
         self.guided_angle = False
         self.angle_timed_out = False
         self._set_angle_boost(False)
+        self.ground_station_heard_at = None  # gcs_last_seen_ms 0 again
+        self.failsafe_gcs = False
 
     def _set_angle_boost(self, enabled: bool) -> None:
         """ArduPilot boosts thrust by 1/cos(tilt) only for thrust-as-thrust targets."""
@@ -402,6 +411,7 @@ class ArduPilotAutopilot(MockAutopilot[int]):
     # --- timers ---------------------------------------------------------------
 
     def tick(self, dt: float, landed: bool) -> None:
+        self._failsafe_gcs_check(landed)
         if not self.armed:
             return
         hysteresis = self.common.landed_disarm_hysteresis_s
@@ -428,6 +438,34 @@ class ArduPilotAutopilot(MockAutopilot[int]):
             self.rtl_descend_at_home()
         if isinstance(self.control, (DirectAttitude, DirectRates)):
             self._apply_direct(landed)
+
+    def _failsafe_gcs_check(self, landed: bool) -> None:
+        """ArduCopter/events.cpp failsafe_gcs_check: once the ground station was heard, no
+        HEARTBEAT from it for FS_GCS_TIMEOUT is a GCS failsafe (one event per loss), acted
+        on by FS_GCS_ENABLE; its HEARTBEAT ends it. (Copter checks at 3.3 Hz, the mock at its
+        control rate. FS_OPTIONS and SmartRTL are not modelled: their actions are RTL or
+        Land.)"""
+        action = int(self.params.get("FS_GCS_ENABLE"))
+        heard = self.ground_station_heard_at
+        if action == 0 or heard is None:
+            return
+        lost = self.now - heard > self.params.get("FS_GCS_TIMEOUT")
+        if lost == self.failsafe_gcs:
+            return
+        self.failsafe_gcs = lost
+        if not lost:
+            self.statustext(mavlink.MAV_SEVERITY_INFO, "GCS Failsafe Cleared")
+            return
+        if not self.armed:
+            return
+        if landed:  # should_disarm_on_failsafe
+            self.statustext(mavlink.MAV_SEVERITY_WARNING, "GCS Failsafe - Disarming")
+            self.disarm("GCS failsafe")
+            return
+        self.statustext(mavlink.MAV_SEVERITY_WARNING, "GCS Failsafe")
+        # 1 RTL, 2 (continue mission, deprecated) RTL, 3 SmartRTL or RTL, 4 SmartRTL or
+        # Land, 5 Land, 6 DO_LAND_START or RTL, 7 Brake or Land; anything else RTL
+        self._enter(LAND if action in (4, 5, 7) else RTL)
 
     def mode_name(self) -> str:
         return MODE_NAMES.get(self.mode, str(self.mode))

@@ -32,6 +32,7 @@ from mavdq.sim.autopilot.state_machine import FlightStateMachine, ModeT
 from mavdq.sim.autopilot.streams import STREAMABLE
 
 if TYPE_CHECKING:
+    from mavdq.link.endpoint import Message
     from mavdq.sim.physics.params import Telemetry
     from mavdq.sim.physics.plant import Plant
 
@@ -126,6 +127,11 @@ class MockAutopilot(EventScheduler, MavlinkHandlers[ModeT], FlightStateMachine[M
         if not self.estimator_ready:
             return "Arming denied: estimator not ready"
         return None
+
+    def from_ground_station(self, msg: Message) -> bool:
+        """A HEARTBEAT that counts as the ground station's: MAV_TYPE_GCS from any system, as
+        PX4's mavlink_receiver.cpp handle_message_heartbeat counts it."""
+        return bool(msg.type == mavlink.MAV_TYPE_GCS)
 
     def on_attitude_target(self, target: AttitudeTarget) -> None:
         pass

@@ -52,6 +52,7 @@ class MavlinkHandlers(Generic[ModeT]):
     _down_until: float
     accepted_systems: frozenset[int] | None
     ground_station_heard_at: float | None
+    from_ground_station: Callable[[Message], bool]
     unsent_messages: frozenset[int]
     estimator_ready: bool
     estimator_resets_at_boot: int
@@ -137,9 +138,9 @@ class MavlinkHandlers(Generic[ModeT]):
                 handler(msg)
 
     def _on_heartbeat(self, msg: Message) -> None:
-        """A ground station's HEARTBEAT (MAV_TYPE_GCS, from any system) keeps the link to one
-        alive, as PX4's mavlink_receiver.cpp handle_message_heartbeat counts it."""
-        if msg.type == mavlink.MAV_TYPE_GCS:
+        """A ground station's HEARTBEAT keeps the link to one alive (the flavour says whose
+        counts: :meth:`~mavdq.sim.autopilot.base.MockAutopilot.from_ground_station`)."""
+        if self.from_ground_station(msg):
             self.ground_station_heard_at = self.now
 
     def _for_us(self, target_system: int, target_component: int) -> bool:
