@@ -109,6 +109,7 @@ ardupilot:
     ANGLE_MAX: {type: INT16, value: 3000}          # cdeg
     FS_GCS_ENABLE: {type: INT8, value: 0}          # GCS lost: 0 off, 1 RTL, 5 Land, ... (events.cpp)
     FS_GCS_TIMEOUT: {type: REAL32, value: 5.0}     # s without a HEARTBEAT from SYSID_MYGCS
+    FS_OPTIONS: {type: INT32, value: 16}           # bit 3: continue landing, bit 4: continue pilot modes
     SYSID_THISMAV: {type: INT16, value: 1}
     SYSID_MYGCS: {type: INT16, value: 255}         # the ground station's system id
     SYSID_ENFORCE: {type: INT8, value: 0}          # 1: packets from SYSID_MYGCS (and own id) only

@@ -14,7 +14,7 @@ from mavdq.sim.lockstep import LockstepMock
 from mavdq.sim.physics import Plant, load_mock_config
 
 R = mavlink
-GUIDED, LAND, GUIDED_NOGPS, STABILIZE = 4, 9, 20, 0
+GUIDED, LAND, GUIDED_NOGPS, STABILIZE, LOITER = 4, 9, 20, 0, 5
 
 
 class Client:
@@ -433,3 +433,45 @@ def test_a_lost_ground_station_is_fs_gcs_enable_and_only_sysid_mygcs_counts() ->
     assert [m.text for m in of_type(got, "STATUSTEXT")] == ["GCS Failsafe"]
     client.mock.send(ours.heartbeat_encode(companion, 8, 0, 0, 4).pack(ours))
     assert "GCS Failsafe Cleared" in [m.text for m in of_type(client.run(0.1), "STATUSTEXT")]
+
+
+def _gcs_failsafe_armed_in(mode: int, fs_gcs_enable: int) -> tuple[Client, Any, list[Any]]:
+    """GUIDED take-off under a ground station (255) that then goes; switched to ``mode``
+    before it does: what FS_GCS_ENABLE ``fs_gcs_enable`` does 5 s later."""
+    client, autopilot = ready_in_guided()
+    takeoff(client, autopilot, altitude=2.0)
+    gcs = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    client.mock.send(gcs.heartbeat_encode(R.MAV_TYPE_GCS, 8, 0, 0, 4).pack(gcs))
+    _param_set(client, "FS_GCS_ENABLE", fs_gcs_enable)
+    if mode != GUIDED:
+        assert client.set_mode(mode) == [R.MAV_RESULT_ACCEPTED]
+    got = client.run(5.5)
+    return client, autopilot, [m.text for m in of_type(got, "STATUSTEXT")]
+
+
+def test_fs_options_default_keeps_a_pilot_flying_and_fs_gcs_enable_7_brakes() -> None:
+    """FS_OPTIONS 16 (Copter's default): no action in a mode a pilot flies (LOITER); in an
+    autopilot mode (GUIDED) FS_GCS_ENABLE 7 is Brake, where the estimate allows it."""
+    _, loiter, said = _gcs_failsafe_armed_in(LOITER, 1)
+    assert loiter.mode_name() == "LOITER"
+    assert [t for t in said if t.startswith("GCS")] == ["GCS Failsafe - Continuing Pilot Control"]
+    _, guided, said = _gcs_failsafe_armed_in(GUIDED, 7)
+    assert guided.mode_name() == "BRAKE"
+    assert [t for t in said if t.startswith("GCS")] == ["GCS Failsafe"]
+
+
+def test_a_gcs_failsafe_on_the_ground_refuses_arming_until_it_is_cleared() -> None:
+    """AP_Arming_Copter::gcs_failsafe_check: 'GCS failsafe on' while it lasts, disarmed."""
+    client, autopilot = make_ardupilot(estimator_ready_s=0.3)
+    _param_set(client, "FS_GCS_ENABLE", 1)
+    gcs = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    client.mock.send(gcs.heartbeat_encode(R.MAV_TYPE_GCS, 8, 0, 0, 4).pack(gcs))
+    said = [m.text for m in of_type(client.run(5.5), "STATUSTEXT")]
+    assert "GCS Failsafe" in said and autopilot.failsafe_gcs
+    assert client.set_mode(GUIDED) == [R.MAV_RESULT_ACCEPTED]
+    client.command(R.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert client.ack(R.MAV_CMD_COMPONENT_ARM_DISARM) == [R.MAV_RESULT_FAILED]
+    client.mock.send(gcs.heartbeat_encode(R.MAV_TYPE_GCS, 8, 0, 0, 4).pack(gcs))
+    client.run(0.1)
+    client.command(R.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert client.ack(R.MAV_CMD_COMPONENT_ARM_DISARM) == [R.MAV_RESULT_ACCEPTED]

@@ -676,3 +676,17 @@ def test_the_exception_is_judged_by_the_mode_the_user_chose() -> None:
     client.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 3)  # Hold
     client.run(0.1)
     assert autopilot.mode_name() == "LAND"
+
+
+def test_a_return_the_user_chose_is_held_by_nav_dll_act_1_and_not_entered_again_by_2() -> None:
+    """framework.cpp: a Return or Land action is not taken while the user's own mode is
+    already one; a Hold action is."""
+    for action, mode in ((1, "HOLD"), (2, "RTL")):
+        client, autopilot = make_px4(estimator_ready_s=0.2)
+        client.run(0.3)
+        _offboard_with_a_ground_station(client, NAV_DLL_ACT=action, COM_DL_LOSS_T=5)
+        client.command(R.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+        assert client.ack(R.MAV_CMD_NAV_RETURN_TO_LAUNCH) == [R.MAV_RESULT_ACCEPTED]
+        client.run(5.0)
+        assert _texts(client, "Connection to ground station lost")
+        assert autopilot.mode_name() == mode, action

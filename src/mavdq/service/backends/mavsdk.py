@@ -30,6 +30,7 @@ from mavdq.link.mavsdk.messages import AttitudeSample, PositionSample, attitude_
 from mavdq.link.mavsdk.vehicle import MavsdkVehicle, Watched
 from mavdq.link.profiles.base import ParamProblem
 from mavdq.link.profiles.px4 import COM_OF_LOSS_T, Px4Profile, offboard_loss_problem
+from mavdq.preflight.readiness import PREARM_FAILING
 from mavdq.service.backend import FlightEvents, Target, Unsubscribe
 from mavdq.service.loop import ControlLoop, LoopStats, SetpointSink
 from mavdq.service.report import percentile_ms
@@ -206,7 +207,8 @@ class MavsdkBackend:
         if not health.is_local_position_ok:
             return "MAVSDK health: local position not ok"
         if not health.is_armable:
-            return "MAVSDK health: not armable (pre-arm checks failing)"
+            # MAVSDK reads it from SYS_STATUS's pre-arm bit, as the pymavlink backend does
+            return PREARM_FAILING
         return ""
 
     async def preflight(self, events: FlightEvents) -> None:

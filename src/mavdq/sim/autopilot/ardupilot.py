@@ -84,6 +84,8 @@ MODE_NAMES: dict[int, str] = {
     AUTO_RTL: "AUTO_RTL",
     TURTLE: "TURTLE",
 }
+# Mode::is_autopilot(): the modes a pilot does not fly (FS_OPTIONS bit 4 keeps the others)
+AUTOPILOT_MODES = frozenset({AUTO, GUIDED, GUIDED_NOGPS, RTL, LAND, CIRCLE, SMART_RTL, AUTO_RTL})
 FLOWN_MODES = frozenset(
     {STABILIZE, ACRO, ALT_HOLD, GUIDED, LOITER, RTL, LAND, POSHOLD, BRAKE, GUIDED_NOGPS}
 )
@@ -194,10 +196,13 @@ class ArduPilotAutopilot(MockAutopilot[int]):
             base |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
         if self.armed:
             base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-        # GCS_MAVLINK_Copter::vehicle_system_status: STANDBY whenever land_complete (armed
-        # on the ground too), ACTIVE in the air (the mock has no failsafe CRITICAL)
+        # GCS_MAVLINK_Copter::vehicle_system_status: CRITICAL in a failsafe (of the mock's,
+        # the GCS one), else STANDBY whenever land_complete (armed on the ground too),
+        # ACTIVE in the air
         landed = self.landed()
         state = mavlink.MAV_STATE_STANDBY if landed else mavlink.MAV_STATE_ACTIVE
+        if self.failsafe_gcs:
+            state = mavlink.MAV_STATE_CRITICAL
         return base, self.mode, state
 
     def in_takeoff(self) -> bool:
@@ -397,6 +402,8 @@ class ArduPilotAutopilot(MockAutopilot[int]):
             return "PreArm: EKF3 not ready (need position estimate)"
         if self.mode in NOT_ARMABLE:
             return "Arm: Mode not armable"
+        if self.failsafe_gcs:  # AP_Arming_Copter::gcs_failsafe_check
+            return "PreArm: GCS failsafe on"
         return None
 
     def prearm_ok(self) -> bool:
@@ -441,10 +448,10 @@ class ArduPilotAutopilot(MockAutopilot[int]):
 
     def _failsafe_gcs_check(self, landed: bool) -> None:
         """ArduCopter/events.cpp failsafe_gcs_check: once the ground station was heard, no
-        HEARTBEAT from it for FS_GCS_TIMEOUT is a GCS failsafe (one event per loss), acted
-        on by FS_GCS_ENABLE; its HEARTBEAT ends it. (Copter checks at 3.3 Hz, the mock at its
-        control rate. FS_OPTIONS and SmartRTL are not modelled: their actions are RTL or
-        Land.)"""
+        HEARTBEAT from it for FS_GCS_TIMEOUT is a GCS failsafe (one event per loss, armed
+        or not; arming is refused while it lasts), acted on by failsafe_gcs_on_event; its
+        HEARTBEAT clears it. (Copter checks at 3.3 Hz, the mock at its control rate, and
+        counts HEARTBEATs only, not RC_CHANNELS_OVERRIDE or MANUAL_CONTROL.)"""
         action = int(self.params.get("FS_GCS_ENABLE"))
         heard = self.ground_station_heard_at
         if action == 0 or heard is None:
@@ -454,18 +461,40 @@ class ArduPilotAutopilot(MockAutopilot[int]):
             return
         self.failsafe_gcs = lost
         if not lost:
-            self.statustext(mavlink.MAV_SEVERITY_INFO, "GCS Failsafe Cleared")
+            self.statustext(mavlink.MAV_SEVERITY_WARNING, "GCS Failsafe Cleared")
             return
+        self._failsafe_gcs_on_event(action, landed)
+
+    def _failsafe_gcs_on_event(self, action: int, landed: bool) -> None:
+        """FS_GCS_ENABLE 1/2/3/6: RTL (3 SmartRTL and 6 DO_LAND_START are not in the mock),
+        4/5: Land, 7: Brake, each Land where it needs a position the estimate lacks
+        (set_mode_RTL_or_land_with_pause, set_mode_brake_or_land_with_pause). FS_OPTIONS
+        (default 16) bit 4 keeps flying a pilot-controlled mode (not ``is_autopilot``),
+        bit 3 a landing."""
+        options = int(self.params.get("FS_OPTIONS"))
         if not self.armed:
+            self.statustext(mavlink.MAV_SEVERITY_WARNING, "GCS Failsafe")
             return
         if landed:  # should_disarm_on_failsafe
             self.statustext(mavlink.MAV_SEVERITY_WARNING, "GCS Failsafe - Disarming")
             self.disarm("GCS failsafe")
             return
+        if self.landing() and options & 8:
+            self.statustext(mavlink.MAV_SEVERITY_WARNING, "GCS Failsafe - Continuing Landing")
+            return
+        if options & 16 and self.mode not in AUTOPILOT_MODES:
+            self.statustext(mavlink.MAV_SEVERITY_WARNING, "GCS Failsafe - Continuing Pilot Control")
+            return
         self.statustext(mavlink.MAV_SEVERITY_WARNING, "GCS Failsafe")
-        # 1 RTL, 2 (continue mission, deprecated) RTL, 3 SmartRTL or RTL, 4 SmartRTL or
-        # Land, 5 Land, 6 DO_LAND_START or RTL, 7 Brake or Land; anything else RTL
-        self._enter(LAND if action in (4, 5, 7) else RTL)
+        if action in (4, 5):
+            wanted = LAND
+        elif action == 7:
+            wanted = BRAKE
+        else:  # 1, 2 (continue mission, deprecated), 3, 6, and anything else: RTL
+            wanted = RTL
+        if wanted in NEEDS_POSITION and not self.estimator_ready:
+            wanted = LAND
+        self._enter(wanted)
 
     def mode_name(self) -> str:
         return MODE_NAMES.get(self.mode, str(self.mode))

@@ -407,8 +407,10 @@ class Px4Autopilot(MockAutopilot[Mode]):
             return
         exceptions = int(self.params.get("COM_DLL_EXCEPT"))
         intended = self.intended_mode
-        if intended == LAND or self.mode == LAND or (self.mode == RTL and action == 1):
-            return  # a landing, or another failsafe's action at least as severe (Hold < RTL < Land)
+        if intended == LAND or (intended == RTL and action == 2):
+            return  # never in a landing; a Return the user chose is not entered again
+        if self.mode != intended and (self.mode == LAND or (self.mode == RTL and action == 1)):
+            return  # another failsafe's action at least as severe (Hold < Return < Land)
         if intended == OFFBOARD and exceptions & 4:
             return
         if intended in (HOLD, TAKEOFF, RTL) and exceptions & 2:
