@@ -74,7 +74,8 @@ class MockAutopilot(EventScheduler, MavlinkHandlers[ModeT], FlightStateMachine[M
         self.accepted_systems: frozenset[int] | None = None
         """the systems whose packets are handled (None: every one); the flavour's rule"""
         self.ground_station_heard_at: float | None = None
-        """the last ground station HEARTBEAT (MAV_TYPE_GCS) received (None: never one)"""
+        """the last HEARTBEAT that counts as the ground station's (:meth:`from_ground_station`;
+        None: never one)"""
         self.control_dt = 1.0 / self.common.control_rate_hz
         self._init_scheduler(telemetry_cfg, self.fcfg.streams_hz)
         self._init_state_machine()
