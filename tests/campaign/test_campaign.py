@@ -196,7 +196,7 @@ def test_a_stopped_local_campaign_hands_on_every_flight_that_finished(tmp_path: 
 def test_a_stopped_cluster_campaign_hands_on_every_flight_that_finished(tmp_path: Path) -> None:
     """Ctrl-C as the first row arrives, once the cluster has flown every flight: each one
     that finished reaches ``on_row`` (cancelling first marked them all cancelled)."""
-    from distributed import Client, LocalCluster
+    from distributed import LocalCluster, default_client
 
     plan = _plan(tmp_path, ("paper",), ("calm",), tuple(range(3)))
     specs = plan.flights()
@@ -204,16 +204,14 @@ def test_a_stopped_cluster_campaign_hands_on_every_flight_that_finished(tmp_path
     with LocalCluster(
         n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
         scheduler_port=0, dashboard_address=":0",  # (None still serves HTTP on 8787)
-    ) as cluster, Client(cluster.scheduler_address) as watcher:  # fmt: skip
+    ) as cluster:  # fmt: skip
 
         def flown() -> int:
-            """flights whose result the cluster holds (not the scattered plan)"""
-            return int(watcher.run_on_scheduler(
-                lambda dask_scheduler: sum(
-                    t.state == "memory" and "fly_one" in str(key)
-                    for key, t in dask_scheduler.tasks.items()
-                )
-            ))  # fmt: skip
+            """flights finished as run_cluster's own client sees them: the scheduler knows a
+            result a moment before its report reaches the client, whose view the stop acts
+            on (run_cluster's client is the newest, so the default)"""
+            states = [s for key, s in default_client().futures.items() if "fly_one" in str(key)]
+            return sum(state.status == "finished" for state in states)
 
         def on_row(index: int, row: Row) -> None:
             seen.append(index)
