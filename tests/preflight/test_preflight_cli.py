@@ -246,3 +246,21 @@ def test_bad_input_exits_2_with_one_line(
     err = capsys.readouterr().err
     errors = [line for line in err.splitlines() if line.startswith("mavdq: error:")]
     assert len(errors) == 1 and words in errors[0], err
+
+
+def test_source_system_makes_an_ardupilot_that_drops_mavdqs_default_id_a_go(
+    sim: Callable[..., Sim],
+) -> None:
+    """SYSID_ENFORCE 1, SYSID_MYGCS 254: ``--source-system 254`` is what it answers (the
+    no-go as 255 is tests/service/test_source_identity.py's, in lockstep: it waits out
+    every request's retries)."""
+    config = mock_config()
+    params = config["ardupilot"]["params"]
+    for name, value in (("SYSID_ENFORCE", 1), ("SYSID_MYGCS", 254), ("GUID_OPTIONS", 8),
+                        ("GUID_TIMEOUT", 1.0)):  # fmt: skip
+        params[name]["value"] = value
+    s = sim("ardupilot", config)
+    proc = run_preflight("--connect", s.url, "--json", "--source-system", "254", *MEASURE)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    identity = _by_name(_json(proc))["MAVLink identity"]
+    assert identity["values"] == {"system": 254, "component": 190, "packets_as_ours": 0}

@@ -125,9 +125,7 @@ async def _check(
         baud=args.baud,
         sysid=args.sysid,
         codec=MavlinkCodec(
-            config.link.system_id if args.source_system is None else args.source_system,
-            config.link.component_id if args.source_component is None else args.source_component,
-            signing=signing,
+            *config.link.source_ids(args.source_system, args.source_component), signing=signing
         ),
     )
     try:

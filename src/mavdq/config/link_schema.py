@@ -140,3 +140,11 @@ class LinkSettings(StrictModel):
     px4: Px4Settings
     ardupilot: ArduPilotSettings
     streams: StreamSettings
+
+    def source_ids(self, system: int | None, component: int | None) -> tuple[int, int]:
+        """mavdq's own (system, component): ``--source-system``/``--source-component``
+        where given, else ``system_id``/``component_id``."""
+        return (
+            self.system_id if system is None else system,
+            self.component_id if component is None else component,
+        )

@@ -66,11 +66,7 @@ class LinkChoice:
 
     def source_ids(self, settings: LinkSettings) -> tuple[int, int]:
         """mavdq's own (system, component) on this link."""
-        system = settings.system_id if self.source_system is None else self.source_system
-        component = (
-            settings.component_id if self.source_component is None else self.source_component
-        )
-        return system, component
+        return settings.source_ids(self.source_system, self.source_component)
 
 
 def _codec(plan: FlightPlan, link: LinkChoice) -> MavlinkCodec:

@@ -169,7 +169,6 @@ class ArduPilotAutopilot(MockAutopilot[int]):
         self.guided_angle = False
         self.angle_timed_out = False
         self._set_angle_boost(False)
-        self.ground_station_heard_at = None  # gcs_last_seen_ms 0 again
         self.failsafe_gcs = False
 
     def _set_angle_boost(self, enabled: bool) -> None:

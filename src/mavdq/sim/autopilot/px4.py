@@ -333,7 +333,6 @@ class Px4Autopilot(MockAutopilot[Mode]):
     def on_reboot(self) -> None:
         self.mode = HOLD
         self.intended_mode = HOLD
-        self.ground_station_heard_at = None  # Commander starts again, no link yet
         self._reset_data_link()
 
     def _reset_data_link(self) -> None:

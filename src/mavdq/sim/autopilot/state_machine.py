@@ -276,6 +276,7 @@ class FlightStateMachine(Generic[ModeT]):
         self.vertical_loop.reset()
         self.link.gap_until = -math.inf
         self._snapshot_cache = None
+        self.ground_station_heard_at = None  # no link to a ground station yet
         estimator = self.plant.estimator
         self.estimator_resets_at_boot = 0 if estimator is None else estimator.resets
         self.streams = self._stream_scheduler(self.fcfg.streams_hz, now)
@@ -414,6 +415,7 @@ class FlightStateMachine(Generic[ModeT]):
             self.rtl_descending = True
             self.control = self.hold_here(climb_rate_down=self.land_speed())
 
+    ground_station_heard_at: float | None  # (MockAutopilot's; a reboot forgets it)
     # the flavour hooks of MockAutopilot
     arming_refusal: Callable[[], str | None]
     in_takeoff: Callable[[], bool]
