@@ -63,7 +63,7 @@ px4:
     COM_RCL_EXCEPT: {type: INT32, value: 0}        # bitmask, bit 2: ignore RC loss in offboard (PX4 default 0)
     NAV_RCL_ACT: {type: INT32, value: 2}
     NAV_DLL_ACT: {type: INT32, value: 0}           # ground station lost: 0 off,1 Hold,2 Return,3 Land,5 Terminate,6 Disarm
-    COM_DL_LOSS_T: {type: INT32, value: 10}        # s without a MAV_TYPE_GCS HEARTBEAT
+    COM_DL_LOSS_T: {type: INT32, value: 10}        # s after Commander last saw a GCS (its HEARTBEAT + ~2.25 s)
     COM_DLL_EXCEPT: {type: INT32, value: 0}        # bitmask, bit 1: not in auto modes, bit 2: not in offboard
     COM_ARM_WO_GPS: {type: INT32, value: 1}
     MPC_THR_HOVER: {type: REAL32, value: null}     # from mock-x650.yaml plant.reported_hover_thrust

@@ -584,6 +584,11 @@ def _offboard_with_a_ground_station(client: Client, **params: int) -> float:
     return client.mock.now - 1.0
 
 
+LOST_AFTER_S = 7.5
+"""past the ground station's loss with COM_DL_LOSS_T 5 (7.25-7.3 s after its last HEARTBEAT,
+test_a_lost_ground_station_is_nav_dll_act_after_com_dl_loss_t)"""
+
+
 def _texts(client: Client, part: str) -> list[float]:
     return [t for t, m in client.log if m.get_type() == "STATUSTEXT" and part in m.text]
 
@@ -596,19 +601,21 @@ def test_a_lost_ground_station_is_nav_dll_act_after_com_dl_loss_t(
     exceptions: int, mode: str
 ) -> None:
     """Commander's data link check: the failsafe (NAV_DLL_ACT 3, Land) comes COM_DL_LOSS_T
-    after the last ground station HEARTBEAT, unless COM_DLL_EXCEPT bit 2 excepts offboard."""
+    after Commander last saw the ground station, unless COM_DLL_EXCEPT bit 2 excepts
+    offboard. It last sees it in the 1 Hz telemetry_status published 2.25 s after the last
+    HEARTBEAT (the flag's check 1.25 s after it still holds it, the next clears it)."""
     client, autopilot = make_px4(estimator_ready_s=0.2)
     client.run(0.3)
     last_beat = _offboard_with_a_ground_station(
         client, NAV_DLL_ACT=3, COM_DL_LOSS_T=5, COM_DLL_EXCEPT=exceptions
     )
     assert autopilot.armed
-    client.stream_setpoints(3.5, (0.0, 0.0, 0.0), 0.62)
-    assert autopilot.mode_name() == "OFFBOARD"  # 4.5 s after the last one: not yet
+    client.stream_setpoints(6.0, (0.0, 0.0, 0.0), 0.62)
+    assert autopilot.mode_name() == "OFFBOARD"  # 7 s after the last one: not yet
     client.stream_setpoints(1.0, (0.0, 0.0, 0.0), 0.62)
     assert autopilot.mode_name() == mode
     lost = _texts(client, "Connection to ground station lost")
-    assert len(lost) == 1 and 5.0 <= lost[0] - last_beat <= 5.05, (lost, last_beat)
+    assert len(lost) == 1 and 7.25 <= lost[0] - last_beat <= 7.3, (lost, last_beat)
     _beat(client, R.MAV_TYPE_GCS)
     client.stream_setpoints(0.1, (0.0, 0.0, 0.0), 0.62)
     assert len(_texts(client, "GCS connection regained")) == 1
@@ -636,9 +643,9 @@ def test_a_ground_station_lost_while_disarmed_is_said_when_it_goes() -> None:
     _set_int(client, "COM_DL_LOSS_T", 5)
     _beat(client, R.MAV_TYPE_GCS)
     beat = client.mock.now
-    client.run(6.0)
+    client.run(8.0)
     lost = _texts(client, "Connection to ground station lost")
-    assert len(lost) == 1 and 5.0 <= lost[0] - beat <= 5.05 and not autopilot.armed
+    assert len(lost) == 1 and 7.25 <= lost[0] - beat <= 7.3 and not autopilot.armed
 
 
 @pytest.mark.parametrize("action", [4, 7])
@@ -647,7 +654,7 @@ def test_nav_dll_act_values_without_an_action_do_nothing(action: int) -> None:
     client, autopilot = make_px4(estimator_ready_s=0.2)
     client.run(0.3)
     _offboard_with_a_ground_station(client, NAV_DLL_ACT=action, COM_DL_LOSS_T=5)
-    client.stream_setpoints(5.0, (0.0, 0.0, 0.0), 0.62)
+    client.stream_setpoints(LOST_AFTER_S, (0.0, 0.0, 0.0), 0.62)
     assert _texts(client, "Connection to ground station lost")
     assert autopilot.mode_name() == "OFFBOARD" and autopilot.armed
     assert not _texts(client, "Failsafe: no connection")
@@ -660,7 +667,7 @@ def test_a_landing_is_never_taken_over_by_the_ground_station_loss() -> None:
     _offboard_with_a_ground_station(client, NAV_DLL_ACT=2, COM_DL_LOSS_T=5)
     client.command(R.MAV_CMD_NAV_LAND)
     assert client.ack(R.MAV_CMD_NAV_LAND) == [R.MAV_RESULT_ACCEPTED]
-    client.run(5.0)
+    client.run(LOST_AFTER_S)
     assert _texts(client, "Connection to ground station lost")
     assert autopilot.mode_name() == "LAND"
 
@@ -671,7 +678,7 @@ def test_the_exception_is_judged_by_the_mode_the_user_chose() -> None:
     client, autopilot = make_px4(estimator_ready_s=0.2)
     client.run(0.3)
     _offboard_with_a_ground_station(client, NAV_DLL_ACT=3, COM_DL_LOSS_T=5, COM_DLL_EXCEPT=4)
-    client.run(6.0)  # setpoints and ground station stop together
+    client.run(LOST_AFTER_S)  # setpoints and ground station stop together
     assert autopilot.mode_name() == "POSCTL"
     client.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 3)  # Hold
     client.run(0.1)
@@ -687,6 +694,6 @@ def test_a_return_the_user_chose_is_held_by_nav_dll_act_1_and_not_entered_again_
         _offboard_with_a_ground_station(client, NAV_DLL_ACT=action, COM_DL_LOSS_T=5)
         client.command(R.MAV_CMD_NAV_RETURN_TO_LAUNCH)
         assert client.ack(R.MAV_CMD_NAV_RETURN_TO_LAUNCH) == [R.MAV_RESULT_ACCEPTED]
-        client.run(5.0)
+        client.run(LOST_AFTER_S)
         assert _texts(client, "Connection to ground station lost")
         assert autopilot.mode_name() == mode, action

@@ -27,8 +27,8 @@ POSCTL holds the position, ALTCTL and STABILIZED level the vehicle and hold its 
 (real STABILIZED would have no throttle). PX4 1.17 and later carry out NAV_RCL_ACT there
 instead when there is no manual control. PX4's COM_FAIL_ACT_T hold delay before
 Return/Land is not modelled. A lost ground station (no MAV_TYPE_GCS HEARTBEAT for
-COM_DL_LOSS_T, once one was heard) is NAV_DLL_ACT, off by default as on PX4. The mock boots
-in AUTO.LOITER ("Hold").
+COM_DL_LOSS_T after Commander last saw one, :mod:`.gcs_heartbeat`, once one was heard) is
+NAV_DLL_ACT, off by default as on PX4. The mock boots in AUTO.LOITER ("Hold").
 """
 
 from __future__ import annotations
@@ -50,6 +50,7 @@ from mavdq.sim.autopilot.controls import (
     DirectRates,
     Idle,
 )
+from mavdq.sim.autopilot.gcs_heartbeat import GcsHeartbeatStatus
 
 # px4_custom_mode.h
 MAIN_MANUAL, MAIN_ALTCTL, MAIN_POSCTL, MAIN_AUTO = 1, 2, 3, 4
@@ -338,6 +339,7 @@ class Px4Autopilot(MockAutopilot[Mode]):
     def _reset_data_link(self) -> None:
         self.ground_station_connected = False
         """Commander's ``not gcs_connection_lost`` (:meth:`_data_link_check`)"""
+        self._gcs_heartbeat = GcsHeartbeatStatus()
         self._ground_station_was_connected = False
         self._ground_station_failsafe_done = False
 
@@ -374,12 +376,12 @@ class Px4Autopilot(MockAutopilot[Mode]):
             self.rtl_descend_at_home()
 
     def _data_link_check(self) -> None:
-        """Commander's data link check: connected while a ground station HEARTBEAT came within
-        COM_DL_LOSS_T, lost from boot until one comes (``gcs_connection_lost`` starts true),
-        and said when a connection goes or comes back. (PX4 counts a link's GCS heartbeat
-        for 2.5 s after it came, telemetry_status HEARTBEAT_TIMEOUT_US, 1.5 s in older
-        releases: its loss comes that much later than the mock's.)"""
-        heard = self.ground_station_heard_at
+        """Commander's data link check: connected while it saw a ground station within
+        COM_DL_LOSS_T (telemetry_status's heartbeat flag, which outlives the HEARTBEAT by
+        about 2.5 s: :mod:`.gcs_heartbeat`), lost from boot until one comes
+        (``gcs_connection_lost`` starts true), and said when a connection goes or comes
+        back."""
+        heard = self._gcs_heartbeat.update(self.now, self.ground_station_heard_at)
         connected = heard is not None and self.now - heard <= self.params.get("COM_DL_LOSS_T")
         if connected == self.ground_station_connected:
             return
