@@ -13,10 +13,10 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-from collections.abc import Callable, Iterator
+from collections.abc import Awaitable, Callable, Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import yaml
 
@@ -24,6 +24,7 @@ from mavdq.config import load_controller_config
 from mavdq.config.schema import ControllerConfig
 from mavdq.errors import UserError
 from mavdq.link import MavlinkEndpoint, profile_for
+from mavdq.link.profiles import AutopilotProfile
 from mavdq.link.transport import Transport
 from mavdq.mission import load_mission
 from mavdq.mission.loader import mission_config_path
@@ -40,6 +41,7 @@ REPO = Path(__file__).resolve().parents[1]
 X650 = REPO / "configs" / "x650.yaml"
 MOCK_AUTOPILOT = REPO / "configs" / "mock-autopilot.yaml"
 LOSS_LEVELS = (0.2, 0.3)
+T = TypeVar("T")
 
 
 def lossy(loss: float) -> FaultProfile:
@@ -108,26 +110,53 @@ def preflight_lockstep(
     instead of configs/x650.yaml."""
     config = load_controller_config(X650) if config is None else config
     settings = load_preflight_settings()
+
+    async def checks(endpoint: MavlinkEndpoint, profile: AutopilotProfile) -> list[CheckResult]:
+        return await run_checks(
+            endpoint, profile, config, measure_s=settings.measure_s, settings=settings
+        )
+
+    if wrap is None:
+        wrap = lambda transport: FaultyLink(transport, faulty(loss, seed))  # noqa: E731
+    return on_lockstep_endpoint(
+        checks,
+        seed=seed,
+        autopilot_config=autopilot_config,
+        wrap=wrap,
+        flavour=flavour,
+        config=config,
+    )
+
+
+def on_lockstep_endpoint(
+    body: Callable[[MavlinkEndpoint, AutopilotProfile], Awaitable[T]],
+    *,
+    seed: int = 0,
+    autopilot_config: Path = MOCK_AUTOPILOT,
+    wrap: Callable[[Transport], Transport] | None = None,
+    flavour: Flavour = "px4",
+    config: ControllerConfig | None = None,
+) -> T:
+    """``body(endpoint, profile)`` on a MavlinkEndpoint connected to the mock (PX4's unless
+    ``flavour`` says), on its virtual clock, once the endpoint has its target."""
+    config = load_controller_config(X650) if config is None else config
     autopilot = build_autopilot(flavour, seed=seed, autopilot_config=autopilot_config)
     transport = LockstepTransport(LockstepMock(autopilot))
     loop = VirtualTimeEventLoop(transport)
 
-    async def check() -> list[CheckResult]:
-        link = FaultyLink(transport, faulty(loss, seed)) if wrap is None else wrap(transport)
-        endpoint = MavlinkEndpoint(link, config.link, name="lossy mock", clock=loop.time)
+    async def run() -> T:
+        link = transport if wrap is None else wrap(transport)
+        endpoint = MavlinkEndpoint(link, config.link, name="lockstep mock", clock=loop.time)
         endpoint.start()
         try:
             target = await endpoint.wait_target()
-            profile = profile_for(target.autopilot, config.link)
-            return await run_checks(
-                endpoint, profile, config, measure_s=settings.measure_s, settings=settings
-            )
+            return await body(endpoint, profile_for(target.autopilot, config.link))
         finally:
             await endpoint.close()
 
     try:
         asyncio.set_event_loop(loop)
-        return loop.run_until_complete(check())
+        return loop.run_until_complete(run())
     finally:
         asyncio.set_event_loop(None)
         loop.close()

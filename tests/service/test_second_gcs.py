@@ -596,6 +596,26 @@ def test_on_ardupilot_another_system_id_is_no_ground_station_whatever_it_beats_a
     assert flown.report["passed"], flown.report
 
 
+def test_on_ardupilot_a_shared_system_id_that_is_not_sysid_mygcs_hides_nothing(
+    tmp_path: Path,
+) -> None:
+    """With SYSID_MYGCS 254, ArduPilot's failsafe watches system 254: mavdq at 255/191 beside
+    QGroundControl (255/190) keeps nothing alive, and preflight, which reads SYSID_MYGCS
+    once it sees a ground station with mavdq's system id, does not warn. With 255 it does
+    (ardupilot-gcs-system-id below)."""
+    flown = _fly(
+        tmp_path,
+        QGC,
+        [],
+        hover_s=3.0,
+        flavour="ardupilot",
+        source=(255, 191),
+        mock_params={"SYSID_MYGCS": 254},
+    )
+    assert not [t for t in flown.said if "MAVLink identity" in t], flown.said
+    assert flown.report["passed"], flown.report
+
+
 GCS_LOSS_S = 5.0
 """PX4's COM_DL_LOSS_T (its least; default 10 s), ArduPilot's FS_GCS_TIMEOUT (its default)"""
 GCS_LOSS_PARAMS: dict[str, dict[str, float]] = {

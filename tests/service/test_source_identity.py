@@ -14,6 +14,7 @@ from lockstep_harness import (
     X650,
     _Quiet,
     mission_plan,
+    on_lockstep_endpoint,
     preflight_lockstep,
     write_mock_config,
     write_short_hover,
@@ -21,6 +22,11 @@ from lockstep_harness import (
 from mavdq.cli import main
 from mavdq.config import load_controller_config
 from mavdq.errors import UserError
+from mavdq.link import MavlinkEndpoint
+from mavdq.link.endpoint import Message
+from mavdq.link.profiles import AutopilotProfile
+from mavdq.preflight import load_preflight_settings
+from mavdq.preflight.identity import ardupilot_ground_station_id, request_autopilot_version
 from mavdq.service.flight import FlightPlan
 from mavdq.service.runner import LinkChoice, fly
 from mavdq.sim.autopilot import SigningSetup, build_autopilot
@@ -154,3 +160,42 @@ def test_a_px4_that_requires_a_ground_station_is_not_blamed_on_its_estimate(
     message = str(refused.value)
     assert message.startswith("the autopilot's pre-arm checks still fail after 5 s"), message
     assert "estimate is valid" in message and "estimator running" not in message
+
+
+@pytest.mark.parametrize(
+    ("minor", "asked"),
+    [
+        pytest.param(5, ["SYSID_MYGCS"], id="4.5-SYSID_MYGCS"),
+        pytest.param(7, ["MAV_GCS_SYSID", "SYSID_MYGCS"], id="4.7-renamed"),
+    ],
+)
+def test_ardupilots_ground_station_id_is_asked_by_the_name_its_firmware_has(
+    tmp_path: Path, minor: int, asked: list[str]
+) -> None:
+    """SYSID_MYGCS is MAV_GCS_SYSID from ArduPilot 4.7: that name goes first there, and the
+    other one is asked when it gets no answer (the mock keeps the old name at any version,
+    so at "4.7" the first name goes unanswered)."""
+    config = write_mock_config(
+        tmp_path,
+        "ardupilot",
+        params={"SYSID_MYGCS": GROUND_STATION},
+        version={"major": 4, "minor": minor, "patch": 0},
+    )
+    names: list[str] = []
+
+    async def read(endpoint: MavlinkEndpoint, profile: AutopilotProfile) -> tuple[str, int | None]:
+        await request_autopilot_version(endpoint, profile, load_preflight_settings())
+        sent = endpoint.send
+
+        def spy(msg: Message) -> None:
+            if msg.get_type() == "PARAM_REQUEST_READ" and msg.param_id not in names:
+                names.append(msg.param_id)
+            sent(msg)
+
+        endpoint.send = spy  # type: ignore[method-assign]
+        name, value, _ = await ardupilot_ground_station_id(endpoint, profile)
+        return name, value
+
+    found = on_lockstep_endpoint(read, flavour="ardupilot", autopilot_config=config)
+    assert found == ("SYSID_MYGCS", GROUND_STATION)
+    assert names == asked

@@ -7,7 +7,7 @@ import contextlib
 
 from mavdq.link.codec import mavlink
 from mavdq.link.endpoint import MavlinkEndpoint
-from mavdq.link.errors import CommandRejected
+from mavdq.link.errors import CommandRejected, LinkError
 from mavdq.link.profiles import AutopilotProfile
 from mavdq.link.requests import Asked, request_message
 from mavdq.preflight.common import ask_for, enum_name
@@ -115,7 +115,31 @@ async def check_identity(
     return CheckResult(name, True, detail, values=values)
 
 
-def check_source_identity(endpoint: MavlinkEndpoint) -> CheckResult:
+async def ardupilot_ground_station_id(
+    endpoint: MavlinkEndpoint, profile: AutopilotProfile
+) -> tuple[str, int | None, str]:
+    """ArduPilot's ground station system id: (the parameter's name, its value or None,
+    why it is None). SYSID_MYGCS, renamed MAV_GCS_SYSID in 4.7: the name the firmware in
+    AUTOPILOT_VERSION has is asked first, the other one after it."""
+    latest = endpoint.latest("AUTOPILOT_VERSION")
+    names = ["SYSID_MYGCS", "MAV_GCS_SYSID"]
+    if latest is not None:
+        version = decode_flight_sw_version(latest[0].flight_sw_version)
+        if (version.major, version.minor) >= (4, 7):
+            names.reverse()
+    params = profile.params(endpoint)
+    why = ""
+    for name in names:
+        try:
+            return name, int((await params.get(name)).value), ""
+        except LinkError as exc:
+            why = why or str(exc)
+    return names[0], None, why
+
+
+async def check_source_identity(
+    endpoint: MavlinkEndpoint, profile: AutopilotProfile
+) -> CheckResult:
     """mavdq's own system and component id on the link.
 
     A no-go when an ArduPilot answered nothing mavdq sent (SYSID_ENFORCE, or a link that
@@ -123,7 +147,8 @@ def check_source_identity(endpoint: MavlinkEndpoint) -> CheckResult:
     ground station at QGroundControl's and MAVProxy's 255/190, mavdq's default), since each
     then takes the other's answers for its own; or when the autopilot's lost-ground-station
     failsafe would count mavdq's HEARTBEATs as another ground station's: on PX4 when mavdq
-    beats as MAV_TYPE_GCS, on ArduPilot when it shares that station's system id."""
+    beats as MAV_TYPE_GCS, on ArduPilot when it shares that station's system id and that
+    id is SYSID_MYGCS (read only then: a flight without such a station asks nothing)."""
     mav = endpoint.codec.mav
     system, component = mav.srcSystem, mav.srcComponent
     heard = endpoint.packets_from(system, component)
@@ -151,10 +176,25 @@ def check_source_identity(endpoint: MavlinkEndpoint) -> CheckResult:
         # ArduPilot counts every HEARTBEAT from its ground station's system id, whatever
         # its type (GCS_Common.cpp handle_heartbeat: sysid_is_gcs(msg.sysid))
         hiding = [station for station in stations if station[0] == system]
-        why = (
-            "ArduPilot's lost-ground-station failsafe (FS_GCS_ENABLE) counts every HEARTBEAT "
-            "from that system id, so mavdq's keep it alive"
-        )
+        why = ""
+        if hiding:
+            param, watched, unread = await ardupilot_ground_station_id(endpoint, profile)
+            if watched is not None and watched != system:
+                return CheckResult(
+                    name,
+                    True,
+                    f"{ours}; nothing else on the link sends as it, and ArduPilot's ground "
+                    f"station is system {watched} ({param}): its lost-ground-station "
+                    "failsafe counts none of mavdq's HEARTBEATs",
+                    values={**values, param: watched},
+                )
+            counted = f"{param} {system}" if watched is not None else "that system id"
+            why = (
+                "ArduPilot's lost-ground-station failsafe (FS_GCS_ENABLE) counts every "
+                f"HEARTBEAT from {counted}, so mavdq's keep it alive"
+            )
+            if watched is None:
+                why += f" if it is {param} (unread: {unread})"
     else:
         hiding = stations if endpoint.beats_as_ground_station else []
         why = (

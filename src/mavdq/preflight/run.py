@@ -83,7 +83,7 @@ async def run_checks(
     results += await _guarded(
         "telemetry rates", check_rates(endpoint, profile, config, settings, measure_s, link)
     )
-    identity = check_source_identity(endpoint)  # after the longest listen
+    identity = await check_source_identity(endpoint, profile)  # after the longest listen
     # An identity the autopilot drops explains every other no-go: it goes first.
     results.insert(0 if not identity.ok else len(results), identity)
     signed = check_signing(endpoint, signing)
