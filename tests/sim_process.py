@@ -31,12 +31,21 @@ ESTIMATOR_READY_S = 1.0
 DISARM_LAND_S = 0.5
 
 
-def start_sim(tmp_path: Path, autopilot: str, listen: str, *extra: str) -> subprocess.Popen[str]:
-    """``mavdq sim`` with its boot and disarm delays shortened, once it is serving."""
+def start_sim(
+    tmp_path: Path,
+    autopilot: str,
+    listen: str,
+    *extra: str,
+    params: dict[str, float] | None = None,
+) -> subprocess.Popen[str]:
+    """``mavdq sim`` with its boot and disarm delays shortened, once it is serving;
+    ``params``: other parameter defaults."""
     config = yaml.safe_load(MOCK_AUTOPILOT.read_text())
     config[autopilot]["estimator_ready_s"] = ESTIMATOR_READY_S
     if autopilot == "px4":
         config["px4"]["params"]["COM_DISARM_LAND"]["value"] = DISARM_LAND_S
+    for name, value in (params or {}).items():
+        config[autopilot]["params"][name]["value"] = value
     autopilot_config = tmp_path / f"mock-autopilot-{autopilot}.yaml"
     autopilot_config.write_text(yaml.safe_dump(config))
     return process.start_sim(
@@ -44,11 +53,14 @@ def start_sim(tmp_path: Path, autopilot: str, listen: str, *extra: str) -> subpr
     )
 
 
-def write_short_hover(tmp_path: Path) -> Path:
+def write_short_hover(tmp_path: Path, estimate_timeout_s: float | None = None) -> Path:
     """Take-off to 0.6 m over 2 s, hover 6 s: the shortest flight that settles, on
-    configs/x650.yaml with the wall-clock telemetry timeout."""
+    configs/x650.yaml with the wall-clock telemetry timeout (and ``estimate_timeout_s``
+    for its ``flight.estimate_timeout_s`` when given)."""
     config = yaml.safe_load(X650.read_text())
     config["failsafe"]["telemetry_timeout_s"] = WALL_CLOCK_TELEMETRY_TIMEOUT_S
+    if estimate_timeout_s is not None:
+        config["flight"]["estimate_timeout_s"] = estimate_timeout_s
     config_path = tmp_path / "x650-wall-clock.yaml"
     config_path.write_text(yaml.safe_dump(config, sort_keys=False))
     return write_mission(tmp_path, hover_mission(config_path, hover_s=6.0, settle_s=3.0))

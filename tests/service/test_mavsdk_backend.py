@@ -169,6 +169,41 @@ def test_hover_through_mavsdk_against_mavdq_sim(px4_sim: int, tmp_path: Path) ->
     assert len(rows) - 1 == loop["ticks"]
 
 
+@pytest.mark.realtime
+def test_through_mavsdk_a_failing_pre_arm_check_is_not_called_a_missing_estimate(
+    tmp_path: Path,
+) -> None:
+    """PX4 with NAV_DLL_ACT 1 arms only while it hears a ground station. mavdq as a
+    companion (component 191, which MAVSDK beats as MAV_TYPE_GENERIC) is none, so the
+    pre-arm bit MAVSDK's is_armable reads stays false while the estimate is valid: ``fly``
+    says that, as the pymavlink backend does (tests/service/test_source_identity.py)."""
+    port = free_port(socket.SOCK_DGRAM)
+    proc = start_sim(tmp_path, "px4", f"udpout:127.0.0.1:{port}", params={"NAV_DLL_ACT": 1})
+    try:
+        result = fly(
+            str(write_short_hover(tmp_path, estimate_timeout_s=4.0)),
+            "--backend",
+            "mavsdk",
+            "--connect",
+            f"udpin:127.0.0.1:{port}",
+            "--arm",
+            "--source-system",
+            "1",
+            "--source-component",
+            "191",
+            "--log-dir",
+            str(tmp_path / "flights"),
+        )
+    finally:
+        stop(proc)
+    assert result.returncode != 0
+    said = result.stdout + result.stderr
+    assert "pre-arm checks still fail after 4 s (SYS_STATUS), though its estimate is valid" in (
+        said
+    ), said
+    assert "no valid position estimate" not in said
+
+
 # --- refusals -----------------------------------------------------------------------------
 
 
