@@ -22,8 +22,8 @@ import pytest
 from mavdq.config import load_controller_config
 from mavdq.mission import load_mission
 from mavdq.mission.loader import mission_config_path
-from mavdq.service.flight import FlightPlan
-from mavdq.service.runner import LinkChoice, fly
+from mavdq.service.flight import Flight, FlightPlan
+from mavdq.service.runner import LinkChoice, _signals, fly
 from mavdq.sim.autopilot import build_autopilot
 
 REPO = Path(__file__).resolve().parents[2]
@@ -122,3 +122,56 @@ def test_a_signal_during_the_landing_changes_nothing_and_the_flight_reports(
     assert outcome.report["failsafes"] == []
     assert "landed and disarmed" in ui.lines
     assert outcome.report["mission"] == "hover" and outcome.log_dir.is_dir()
+
+
+class SignalAtEach(SignalAt):
+    """A UI that signals this process at each of ``stages``, once each."""
+
+    def __init__(self, stages: tuple[str, ...], signum: int) -> None:
+        super().__init__(stages[0], signum)
+        self.stages = list(stages)
+        self.count = 0
+
+    def status(self, text: str) -> None:
+        self.lines.append(text)
+        if self.stages and text.startswith(self.stages[0]):
+            self.stages.pop(0)
+            self.sent = True
+            self.count += 1
+            self._send()
+
+
+def test_a_second_signal_does_not_cut_the_disarm_the_first_one_started(tmp_path: Path) -> None:
+    """Ctrl-C while arming starts a disarm; a second Ctrl-C during that disarm used to
+    cancel it too, which over a slow link leaves the vehicle armed on the ground."""
+    mocks: list[Any] = []
+
+    def build() -> Any:
+        mocks.append(build_autopilot("px4"))
+        return mocks[-1]
+
+    ui = SignalAtEach(("arming", "stopped while arming: disarming"), signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt):
+        fly(_plan(tmp_path), LinkChoice(url=None, mock_builder=build), ui)
+    assert ui.count == 2
+    assert "disarmed" in ui.lines, ui.lines  # the disarm's COMMAND_ACK was waited for
+    assert not mocks[0].armed
+
+
+def test_a_signal_taken_just_before_the_armed_state_was_seen_lands_not_cancels(
+    tmp_path: Path,
+) -> None:
+    """The handler can run in the task step that saw the armed HEARTBEAT, before ``flown``
+    is set: what the signal does is decided when the loop takes it, by then armed (a
+    cancel would have cut the armed flight, and lost its report)."""
+    flight = Flight(_plan(tmp_path), backend=None)  # type: ignore[arg-type]  # (never run)
+
+    async def armed_as_the_signal_comes() -> None:
+        with _signals(flight):
+            signal.raise_signal(signal.SIGINT)  # the handler runs here, unarmed
+            flight.flown = True  # the same step goes on to the armed state
+            await asyncio.sleep(0)  # the loop takes the signal
+            await asyncio.sleep(0)
+
+    asyncio.run(armed_as_the_signal_comes())  # a cancel would raise CancelledError here
+    assert flight.aborting  # the controlled landing's abort stands

@@ -128,6 +128,9 @@ class Flight:
         """True from arming on: a signal then lands the vehicle instead of cancelling"""
         self._arm_sent = False
         """the arm command has gone out: from here an unflown end disarms (:meth:`_finish`)"""
+        self.finishing = False
+        """the flight's end has begun (:meth:`_finish`: the landing, or the disarm of an
+        unflown arm): a signal no longer cancels anything"""
         self._abort = asyncio.Event()
         self._abort_reason = ""
         self._takeover = asyncio.Event()
@@ -236,6 +239,11 @@ class Flight:
         if loop is None or not loop.commanding or self._abort.is_set() or self._land_now.is_set():
             return -math.inf
         return loop.mission_time()
+
+    @property
+    def aborting(self) -> bool:
+        """A signal asked the flight to stop (:meth:`abort`)."""
+        return self._abort.is_set()
 
     def abort(self, reason: str) -> None:
         """Ctrl-C / SIGTERM / SIGHUP: hold, then land (never an abrupt cut); before arming,
@@ -402,6 +410,7 @@ class Flight:
     async def _finish(self, loop: ControlLoop) -> None:
         """Takeover or never flown: stop at once (disarming if the arm command went out).
         Abort: hold, then land. Else land."""
+        self.finishing = True
         if self._takeover.is_set() or not self.flown or self._link_down.is_set():
             loop.stop()  # the pilot or the autopilot's failsafe has it, or we never flew
             if not self.flown and self._arm_sent and not self._link_down.is_set():

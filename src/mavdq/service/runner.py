@@ -143,13 +143,22 @@ def _signals(flight: Flight) -> Iterator[None]:
     loop = asyncio.get_running_loop()
     task = asyncio.current_task()
 
-    def on_signal(signum: int, _frame: object) -> None:
+    def interrupt(name: str) -> None:
+        # Decided on the loop, not in the handler: the handler can run in the middle of the
+        # task step that saw the vehicle armed, before ``flown`` is set, and a cancel it
+        # scheduled would then cut an armed flight (no landing hold, no report). Only the
+        # first signal cancels, and none once the flight's end began: a second Ctrl-C
+        # would cut the disarm the first one started.
+        first = not flight.aborting
         # The abort stands even where an await swallowed the cancellation (Python 3.11's
         # wait_for does when its inner future finishes at the same moment): the flight
         # checks it before each stage that commands the vehicle.
-        loop.call_soon_threadsafe(flight.abort, signal.Signals(signum).name)
-        if not flight.flown and task is not None:
-            loop.call_soon_threadsafe(task.cancel)
+        flight.abort(name)
+        if first and not flight.flown and not flight.finishing and task is not None:
+            task.cancel()
+
+    def on_signal(signum: int, _frame: object) -> None:
+        loop.call_soon_threadsafe(interrupt, signal.Signals(signum).name)
 
     # signal.signal, not loop.add_signal_handler: the lockstep loop never waits on the
     # self-pipe that add_signal_handler relies on; call_soon_threadsafe works on both.
