@@ -270,6 +270,7 @@ def _fly(
     resume: bool = False,
     source: tuple[int, int] | None = None,
     mock_params: dict[str, float] | None = None,
+    mock_version: tuple[int, int, int] | None = None,
 ) -> Flown:
     mission_path = write_short_hover(tmp_path, hover_s=hover_s)
     plan = FlightPlan(
@@ -292,8 +293,11 @@ def _fly(
     said = _Said()
     system, component = source if source is not None else (None, None)
     builder = None
-    if mock_params is not None:
-        mock_config = write_mock_config(tmp_path, flavour, params=mock_params)
+    if mock_params is not None or mock_version is not None:
+        section: dict[str, Any] = {"params": mock_params or {}}
+        if mock_version is not None:
+            section["version"] = dict(zip(("major", "minor", "patch"), mock_version, strict=True))
+        mock_config = write_mock_config(tmp_path, flavour, **section)
         builder = lambda: build_autopilot(flavour, autopilot_config=mock_config)  # noqa: E731
     link_choice = LinkChoice(
         url=None,
@@ -613,6 +617,27 @@ def test_on_ardupilot_a_shared_system_id_that_is_not_sysid_mygcs_hides_nothing(
         mock_params={"SYSID_MYGCS": 254},
     )
     assert not [t for t in flown.said if "MAVLink identity" in t], flown.said
+    assert flown.report["passed"], flown.report
+
+
+def test_on_ardupilot_a_ground_station_id_that_cannot_be_read_keeps_the_warning(
+    tmp_path: Path,
+) -> None:
+    """Reported as 4.7, the mock has no MAV_GCS_SYSID (it keeps 4.5's names): preflight
+    cannot tell whether the shared system id is the ground station's, so it warns, and
+    says why it could not tell."""
+    flown = _fly(
+        tmp_path,
+        QGC,
+        [],
+        hover_s=3.0,
+        flavour="ardupilot",
+        source=(255, 191),
+        mock_version=(4, 7, 0),
+    )
+    warned = [t for t in flown.said if t.startswith("preflight warning: MAVLink identity")]
+    assert len(warned) == 1, flown.said
+    assert "if it is its ground station's" in warned[0] and "MAV_GCS_SYSID" in warned[0]
     assert flown.report["passed"], flown.report
 
 

@@ -26,7 +26,11 @@ from mavdq.link import MavlinkEndpoint
 from mavdq.link.endpoint import Message
 from mavdq.link.profiles import AutopilotProfile
 from mavdq.preflight import load_preflight_settings
-from mavdq.preflight.identity import ardupilot_ground_station_id, request_autopilot_version
+from mavdq.preflight.identity import (
+    GroundStationIds,
+    ardupilot_ground_stations,
+    request_autopilot_version,
+)
 from mavdq.service.flight import FlightPlan
 from mavdq.service.runner import LinkChoice, fly
 from mavdq.sim.autopilot import SigningSetup, build_autopilot
@@ -163,28 +167,32 @@ def test_a_px4_that_requires_a_ground_station_is_not_blamed_on_its_estimate(
 
 
 @pytest.mark.parametrize(
-    ("minor", "asked"),
+    ("minor", "asked", "found"),
     [
-        pytest.param(5, ["SYSID_MYGCS"], id="4.5-SYSID_MYGCS"),
-        pytest.param(7, ["MAV_GCS_SYSID", "SYSID_MYGCS"], id="4.7-renamed"),
+        pytest.param(None, ["SYSID_MYGCS"], (GROUND_STATION, "SYSID_MYGCS"), id="unknown"),
+        pytest.param(5, ["SYSID_MYGCS"], (GROUND_STATION, "SYSID_MYGCS"), id="4.5"),
+        pytest.param(7, ["MAV_GCS_SYSID"], None, id="4.7-renamed"),
     ],
 )
 def test_ardupilots_ground_station_id_is_asked_by_the_name_its_firmware_has(
-    tmp_path: Path, minor: int, asked: list[str]
+    tmp_path: Path, minor: int | None, asked: list[str], found: tuple[int, str] | None
 ) -> None:
-    """SYSID_MYGCS is MAV_GCS_SYSID from ArduPilot 4.7: that name goes first there, and the
-    other one is asked when it gets no answer (the mock keeps the old name at any version,
-    so at "4.7" the first name goes unanswered)."""
+    """SYSID_MYGCS is MAV_GCS_SYSID from ArduPilot 4.7: AUTOPILOT_VERSION says which one to
+    ask (without it the older name goes first). The mock keeps the old name at any version,
+    so at "4.7" the read finds nothing and says so."""
     config = write_mock_config(
         tmp_path,
         "ardupilot",
         params={"SYSID_MYGCS": GROUND_STATION},
-        version={"major": 4, "minor": minor, "patch": 0},
+        version={"major": 4, "minor": minor or 5, "patch": 0},
     )
     names: list[str] = []
 
-    async def read(endpoint: MavlinkEndpoint, profile: AutopilotProfile) -> tuple[str, int | None]:
-        await request_autopilot_version(endpoint, profile, load_preflight_settings())
+    async def read(
+        endpoint: MavlinkEndpoint, profile: AutopilotProfile
+    ) -> tuple[GroundStationIds | None, str]:
+        if minor is not None:
+            await request_autopilot_version(endpoint, profile, load_preflight_settings())
         sent = endpoint.send
 
         def spy(msg: Message) -> None:
@@ -193,9 +201,28 @@ def test_ardupilots_ground_station_id_is_asked_by_the_name_its_firmware_has(
             sent(msg)
 
         endpoint.send = spy  # type: ignore[method-assign]
-        name, value, _ = await ardupilot_ground_station_id(endpoint, profile)
-        return name, value
+        return await ardupilot_ground_stations(endpoint, profile)
 
-    found = on_lockstep_endpoint(read, flavour="ardupilot", autopilot_config=config)
-    assert found == ("SYSID_MYGCS", GROUND_STATION)
+    ids, unread = on_lockstep_endpoint(read, flavour="ardupilot", autopilot_config=config)
     assert names == asked
+    if found is None:
+        assert ids is None and "MAV_GCS_SYSID: no PARAM_VALUE" in unread, unread
+    else:
+        assert ids is not None and (ids.low, ids.param) == found and ids.high == ids.low
+
+
+@pytest.mark.parametrize(
+    ("low", "high", "counted"),
+    [
+        (255, 255, {255}),
+        (254, 0, {254}),  # MAV_GCS_SYSID_HI's default 0: the one id
+        (250, 255, {250, 251, 252, 253, 254, 255}),
+        (250, 249, {250}),  # a range upside down is the low id alone
+    ],
+)
+def test_ardupilot_takes_its_ground_station_ids_as_sysid_is_gcs_does(
+    low: int, high: int, counted: set[int]
+) -> None:
+    """GCS.cpp sysid_is_gcs: MAV_GCS_SYSID alone unless MAV_GCS_SYSID_HI is above it."""
+    ids = GroundStationIds(low, high, "MAV_GCS_SYSID")
+    assert {system for system in range(256) if ids.counts(system)} == counted

@@ -584,6 +584,9 @@ def _offboard_with_a_ground_station(client: Client, **params: int) -> float:
     return client.mock.now - 1.0
 
 
+BOOT_GATE_S = 2.6
+"""past the 2.5 s after boot in which PX4 counts no ground station heartbeat
+(CheckHeartbeats; tests/sim/test_gcs_heartbeat.py)"""
 LOST_AFTER_S = 7.5
 """past the ground station's loss with COM_DL_LOSS_T 5 (7.25-7.3 s after its last HEARTBEAT,
 test_a_lost_ground_station_is_nav_dll_act_after_com_dl_loss_t)"""
@@ -605,7 +608,7 @@ def test_a_lost_ground_station_is_nav_dll_act_after_com_dl_loss_t(
     offboard. It last sees it in the 1 Hz telemetry_status published 2.25 s after the last
     HEARTBEAT (the flag's check 1.25 s after it still holds it, the next clears it)."""
     client, autopilot = make_px4(estimator_ready_s=0.2)
-    client.run(0.3)
+    client.run(BOOT_GATE_S)
     last_beat = _offboard_with_a_ground_station(
         client, NAV_DLL_ACT=3, COM_DL_LOSS_T=5, COM_DLL_EXCEPT=exceptions
     )
@@ -625,7 +628,7 @@ def test_with_nav_dll_act_set_px4_arms_only_with_a_ground_station() -> None:
     """rcAndDataLinkCheck.cpp: NAV_DLL_ACT > 0 requires a ground station at arming, and only
     a MAV_TYPE_GCS HEARTBEAT is one (a companion's MAV_TYPE_ONBOARD_CONTROLLER is not)."""
     client, autopilot = make_px4(estimator_ready_s=0.2)
-    client.run(0.3)
+    client.run(BOOT_GATE_S)
     _set_int(client, "NAV_DLL_ACT", 1)
     _beat(client, R.MAV_TYPE_ONBOARD_CONTROLLER)
     client.command(R.MAV_CMD_COMPONENT_ARM_DISARM, 1)
@@ -640,6 +643,7 @@ def test_with_nav_dll_act_set_px4_arms_only_with_a_ground_station() -> None:
 
 def test_a_ground_station_lost_while_disarmed_is_said_when_it_goes() -> None:
     client, autopilot = make_px4(estimator_ready_s=0.2)
+    client.run(BOOT_GATE_S)
     _set_int(client, "COM_DL_LOSS_T", 5)
     _beat(client, R.MAV_TYPE_GCS)
     beat = client.mock.now
@@ -652,7 +656,7 @@ def test_a_ground_station_lost_while_disarmed_is_said_when_it_goes() -> None:
 def test_nav_dll_act_values_without_an_action_do_nothing(action: int) -> None:
     """failsafe.cpp fromNavDllOrRclActParam: 4 and 7 (Hold_mode_no_failsafe) are no action."""
     client, autopilot = make_px4(estimator_ready_s=0.2)
-    client.run(0.3)
+    client.run(BOOT_GATE_S)
     _offboard_with_a_ground_station(client, NAV_DLL_ACT=action, COM_DL_LOSS_T=5)
     client.stream_setpoints(LOST_AFTER_S, (0.0, 0.0, 0.0), 0.62)
     assert _texts(client, "Connection to ground station lost")
@@ -663,7 +667,7 @@ def test_nav_dll_act_values_without_an_action_do_nothing(action: int) -> None:
 def test_a_landing_is_never_taken_over_by_the_ground_station_loss() -> None:
     """failsafe.cpp dll_loss_ignored_land: NAV_DLL_ACT 2 (Return) would climb back."""
     client, autopilot = make_px4(estimator_ready_s=0.2)
-    client.run(0.3)
+    client.run(BOOT_GATE_S)
     _offboard_with_a_ground_station(client, NAV_DLL_ACT=2, COM_DL_LOSS_T=5)
     client.command(R.MAV_CMD_NAV_LAND)
     assert client.ack(R.MAV_CMD_NAV_LAND) == [R.MAV_RESULT_ACCEPTED]
@@ -676,7 +680,7 @@ def test_the_exception_is_judged_by_the_mode_the_user_chose() -> None:
     """COM_DLL_EXCEPT 4 (offboard): the offboard-loss fallback (POSCTL) stays excepted as
     offboard; a switch to Hold while the loss lasts is not, and gets NAV_DLL_ACT 3."""
     client, autopilot = make_px4(estimator_ready_s=0.2)
-    client.run(0.3)
+    client.run(BOOT_GATE_S)
     _offboard_with_a_ground_station(client, NAV_DLL_ACT=3, COM_DL_LOSS_T=5, COM_DLL_EXCEPT=4)
     client.run(LOST_AFTER_S)  # setpoints and ground station stop together
     assert autopilot.mode_name() == "POSCTL"
@@ -690,7 +694,7 @@ def test_a_return_the_user_chose_is_held_by_nav_dll_act_1_and_not_entered_again_
     already one; a Hold action is."""
     for action, mode in ((1, "HOLD"), (2, "RTL")):
         client, autopilot = make_px4(estimator_ready_s=0.2)
-        client.run(0.3)
+        client.run(BOOT_GATE_S)
         _offboard_with_a_ground_station(client, NAV_DLL_ACT=action, COM_DL_LOSS_T=5)
         client.command(R.MAV_CMD_NAV_RETURN_TO_LAUNCH)
         assert client.ack(R.MAV_CMD_NAV_RETURN_TO_LAUNCH) == [R.MAV_RESULT_ACCEPTED]

@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import math
+from dataclasses import dataclass
 
 from mavdq.link.codec import mavlink
 from mavdq.link.endpoint import MavlinkEndpoint
 from mavdq.link.errors import CommandRejected, LinkError
+from mavdq.link.params import ParamClient
 from mavdq.link.profiles import AutopilotProfile
 from mavdq.link.requests import Asked, request_message
 from mavdq.preflight.common import ask_for, enum_name
@@ -115,26 +118,61 @@ async def check_identity(
     return CheckResult(name, True, detail, values=values)
 
 
-async def ardupilot_ground_station_id(
+@dataclass(frozen=True)
+class GroundStationIds:
+    """The system ids ArduPilot takes for its ground station's (GCS.cpp
+    ``sysid_is_gcs``): ``low`` alone, or ``low..high`` when 4.7's MAV_GCS_SYSID_HI is
+    above it."""
+
+    low: int
+    high: int
+    param: str
+    """where ``low`` was read: SYSID_MYGCS, or MAV_GCS_SYSID from 4.7"""
+
+    def counts(self, system: int) -> bool:
+        if self.high <= self.low:
+            return system == self.low
+        return self.low <= system <= self.high
+
+    def describe(self) -> str:
+        if self.high <= self.low:
+            return f"system {self.low} ({self.param})"
+        return f"systems {self.low}..{self.high} ({self.param}..MAV_GCS_SYSID_HI)"
+
+
+async def _read_system_id(params: ParamClient, name: str) -> int:
+    value = (await params.get(name)).value
+    if not (math.isfinite(value) and value == int(value) and 0 <= value <= 255):
+        raise ValueError(f"{name} = {value} is no system id")
+    return int(value)
+
+
+async def ardupilot_ground_stations(
     endpoint: MavlinkEndpoint, profile: AutopilotProfile
-) -> tuple[str, int | None, str]:
-    """ArduPilot's ground station system id: (the parameter's name, its value or None,
-    why it is None). SYSID_MYGCS, renamed MAV_GCS_SYSID in 4.7: the name the firmware in
-    AUTOPILOT_VERSION has is asked first, the other one after it."""
+) -> tuple[GroundStationIds | None, str]:
+    """ArduPilot's ground station ids, or None and why they could not be read.
+
+    SYSID_MYGCS is MAV_GCS_SYSID from 4.7, which adds MAV_GCS_SYSID_HI: the firmware in
+    AUTOPILOT_VERSION says which to ask. Without it both are tried, the older name first
+    (an unanswered name costs the parameter retries: ``link.params``)."""
     latest = endpoint.latest("AUTOPILOT_VERSION")
     names = ["SYSID_MYGCS", "MAV_GCS_SYSID"]
     if latest is not None:
         version = decode_flight_sw_version(latest[0].flight_sw_version)
-        if (version.major, version.minor) >= (4, 7):
-            names.reverse()
+        names = ["MAV_GCS_SYSID"] if (version.major, version.minor) >= (4, 7) else ["SYSID_MYGCS"]
     params = profile.params(endpoint)
     why = ""
     for name in names:
         try:
-            return name, int((await params.get(name)).value), ""
-        except LinkError as exc:
+            low = await _read_system_id(params, name)
+            high = low
+            if name == "MAV_GCS_SYSID":
+                high = await _read_system_id(params, "MAV_GCS_SYSID_HI")
+        except (LinkError, ValueError) as exc:
             why = why or str(exc)
-    return names[0], None, why
+            continue
+        return GroundStationIds(low, high, name), ""
+    return None, why
 
 
 async def check_source_identity(
@@ -178,23 +216,26 @@ async def check_source_identity(
         hiding = [station for station in stations if station[0] == system]
         why = ""
         if hiding:
-            param, watched, unread = await ardupilot_ground_station_id(endpoint, profile)
-            if watched is not None and watched != system:
+            ids, unread = await ardupilot_ground_stations(endpoint, profile)
+            if ids is not None and not ids.counts(system):
                 return CheckResult(
                     name,
                     True,
                     f"{ours}; nothing else on the link sends as it, and ArduPilot's ground "
-                    f"station is system {watched} ({param}): its lost-ground-station "
-                    "failsafe counts none of mavdq's HEARTBEATs",
-                    values={**values, param: watched},
+                    f"station is {ids.describe()}: its lost-ground-station failsafe counts "
+                    "none of mavdq's HEARTBEATs",
+                    values={**values, "ground_station_ids": ids.describe()},
                 )
-            counted = f"{param} {system}" if watched is not None else "that system id"
+            counted = ids.describe() if ids is not None else "that system id"
             why = (
                 "ArduPilot's lost-ground-station failsafe (FS_GCS_ENABLE) counts every "
                 f"HEARTBEAT from {counted}, so mavdq's keep it alive"
             )
-            if watched is None:
-                why += f" if it is {param} (unread: {unread})"
+            if ids is None:
+                why += (
+                    " if it is its ground station's (SYSID_MYGCS, MAV_GCS_SYSID from 4.7; "
+                    f"unread: {unread})"
+                )
     else:
         hiding = stations if endpoint.beats_as_ground_station else []
         why = (

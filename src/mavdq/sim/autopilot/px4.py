@@ -339,7 +339,7 @@ class Px4Autopilot(MockAutopilot[Mode]):
     def _reset_data_link(self) -> None:
         self.ground_station_connected = False
         """Commander's ``not gcs_connection_lost`` (:meth:`_data_link_check`)"""
-        self._gcs_heartbeat = GcsHeartbeatStatus()
+        self._gcs_heartbeat = GcsHeartbeatStatus(self.boot_t)
         self._ground_station_was_connected = False
         self._ground_station_failsafe_done = False
 
@@ -381,8 +381,9 @@ class Px4Autopilot(MockAutopilot[Mode]):
         about 2.5 s: :mod:`.gcs_heartbeat`), lost from boot until one comes
         (``gcs_connection_lost`` starts true), and said when a connection goes or comes
         back."""
-        heard = self._gcs_heartbeat.update(self.now, self.ground_station_heard_at)
-        connected = heard is not None and self.now - heard <= self.params.get("COM_DL_LOSS_T")
+        connected = self._gcs_heartbeat.connected(
+            self.now, self.ground_station_heard_at, self.params.get("COM_DL_LOSS_T")
+        )
         if connected == self.ground_station_connected:
             return
         self.ground_station_connected = connected
