@@ -55,10 +55,24 @@ def faulty(loss: float, seed: int) -> FaultModel:
     return model
 
 
-def write_mock_config(tmp_path: Path, flavour: str = "px4", **section: Any) -> Path:
+def write_mock_config(
+    tmp_path: Path,
+    flavour: str = "px4",
+    *,
+    renamed: dict[str, str] | None = None,
+    added: dict[str, tuple[str, float]] | None = None,
+    **section: Any,
+) -> Path:
     """configs/mock-autopilot.yaml with keys of its ``flavour`` section replaced
-    (``params={"NAME": value}`` for parameter values)."""
+    (``params={"NAME": value}`` for parameter values); ``renamed`` parameters under new
+    names in their place, ``added`` ones (``{"NAME": (type, value)}``) at the end."""
     data = yaml.safe_load(MOCK_AUTOPILOT.read_text())
+    table = data[flavour]["params"]
+    if renamed:
+        table = {renamed.get(name, name): spec for name, spec in table.items()}
+    for name, (kind, value) in (added or {}).items():
+        table[name] = {"type": kind, "value": value}
+    data[flavour]["params"] = table
     for name, value in section.pop("params", {}).items():
         data[flavour]["params"][name]["value"] = value
     data[flavour].update(section)

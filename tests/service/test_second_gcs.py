@@ -13,6 +13,7 @@ alone, and the autopilot's answers (to whichever member asked) come down the one
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import itertools
 import math
 from collections.abc import Callable
@@ -269,8 +270,7 @@ def _fly(
     flavour: Flavour = "px4",
     resume: bool = False,
     source: tuple[int, int] | None = None,
-    mock_params: dict[str, float] | None = None,
-    mock_version: tuple[int, int, int] | None = None,
+    mock_config: Path | None = None,
 ) -> Flown:
     mission_path = write_short_hover(tmp_path, hover_s=hover_s)
     plan = FlightPlan(
@@ -293,12 +293,9 @@ def _fly(
     said = _Said()
     system, component = source if source is not None else (None, None)
     builder = None
-    if mock_params is not None or mock_version is not None:
-        section: dict[str, Any] = {"params": mock_params or {}}
-        if mock_version is not None:
-            section["version"] = dict(zip(("major", "minor", "patch"), mock_version, strict=True))
-        mock_config = write_mock_config(tmp_path, flavour, **section)
-        builder = lambda: build_autopilot(flavour, autopilot_config=mock_config)  # noqa: E731
+    if mock_config is not None:
+        config = mock_config
+        builder = lambda: build_autopilot(flavour, autopilot_config=config)  # noqa: E731
     link_choice = LinkChoice(
         url=None,
         mock_autopilot=flavour,
@@ -614,7 +611,7 @@ def test_on_ardupilot_a_shared_system_id_that_is_not_sysid_mygcs_hides_nothing(
         hover_s=3.0,
         flavour="ardupilot",
         source=(255, 191),
-        mock_params={"SYSID_MYGCS": 254},
+        mock_config=write_mock_config(tmp_path, "ardupilot", params={"SYSID_MYGCS": 254}),
     )
     assert not [t for t in flown.said if "MAVLink identity" in t], flown.said
     assert flown.report["passed"], flown.report
@@ -623,21 +620,45 @@ def test_on_ardupilot_a_shared_system_id_that_is_not_sysid_mygcs_hides_nothing(
 def test_on_ardupilot_a_ground_station_id_that_cannot_be_read_keeps_the_warning(
     tmp_path: Path,
 ) -> None:
-    """Reported as 4.7, the mock has no MAV_GCS_SYSID (it keeps 4.5's names): preflight
+    """Reported as 4.7, the mock has no MAV_GCS_SYSID (it keeps 4.5's names here): preflight
     cannot tell whether the shared system id is the ground station's, so it warns, and
     says why it could not tell."""
+    config = write_mock_config(tmp_path, "ardupilot", version=ARDUPILOT_4_7)
     flown = _fly(
-        tmp_path,
-        QGC,
-        [],
-        hover_s=3.0,
-        flavour="ardupilot",
-        source=(255, 191),
-        mock_version=(4, 7, 0),
+        tmp_path, QGC, [], hover_s=3.0, flavour="ardupilot", source=(255, 191), mock_config=config
     )
     warned = [t for t in flown.said if t.startswith("preflight warning: MAVLink identity")]
     assert len(warned) == 1, flown.said
     assert "if it is its ground station's" in warned[0] and "MAV_GCS_SYSID" in warned[0]
+    assert flown.report["passed"], flown.report
+
+
+ARDUPILOT_4_7 = {"major": 4, "minor": 7, "patch": 0}
+
+
+@pytest.mark.parametrize(("high", "warned"), [(255, True), (0, False)], ids=["range", "one-id"])
+def test_on_ardupilot_4_7_a_ground_station_range_holding_mavdq_too_is_warned_of(
+    tmp_path: Path, high: int, warned: bool
+) -> None:
+    """ArduPilot 4.7 (MAV_GCS_SYSID, MAV_GCS_SYSID_HI): with the range 250..255,
+    QGroundControl at 250 and mavdq at its default 255 are both its ground station, so
+    mavdq's HEARTBEATs keep the failsafe from seeing QGroundControl go. MAV_GCS_SYSID_HI
+    0 leaves 250 alone, and nothing to warn of."""
+    config = write_mock_config(
+        tmp_path,
+        "ardupilot",
+        renamed={"SYSID_MYGCS": "MAV_GCS_SYSID", "SYSID_ENFORCE": "MAV_OPTIONS"},
+        added={"MAV_GCS_SYSID_HI": ("INT16", high)},
+        params={"MAV_GCS_SYSID": 250},
+        version=ARDUPILOT_4_7,
+    )
+    qgc = dataclasses.replace(QGC, system=250)
+    flown = _fly(tmp_path, qgc, [], hover_s=3.0, flavour="ardupilot", mock_config=config)
+    said = [t for t in flown.said if t.startswith("preflight warning: MAVLink identity")]
+    assert len(said) == int(warned), flown.said
+    if warned:
+        assert "systems 250..255 (MAV_GCS_SYSID..MAV_GCS_SYSID_HI)" in said[0], said
+        assert "beside the ground station system 250" in said[0]
     assert flown.report["passed"], flown.report
 
 
@@ -674,7 +695,7 @@ def test_as_a_companion_mavdq_leaves_the_autopilot_its_ground_station_loss_fails
         hover_s=LOWER_AT_S + GCS_LOSS_S + 4.0,
         flavour=flavour,
         source=source,
-        mock_params=GCS_LOSS_PARAMS[flavour],
+        mock_config=write_mock_config(tmp_path, flavour, params=GCS_LOSS_PARAMS[flavour]),
     )
     assert "member_gone" in flown.link.events
     warned = [t for t in flown.said if t.startswith("preflight warning: MAVLink identity")]

@@ -23,7 +23,7 @@ from mavdq.config import load_controller_config
 from mavdq.mission import load_mission
 from mavdq.mission.loader import mission_config_path
 from mavdq.service.flight import Flight, FlightPlan
-from mavdq.service.runner import LinkChoice, _signals, fly
+from mavdq.service.runner import LinkChoice, _handlers_restored, _signals, fly
 from mavdq.sim.autopilot import build_autopilot
 
 REPO = Path(__file__).resolve().parents[2]
@@ -173,5 +173,49 @@ def test_a_signal_taken_just_before_the_armed_state_was_seen_lands_not_cancels(
             await asyncio.sleep(0)  # the loop takes the signal
             await asyncio.sleep(0)
 
-    asyncio.run(armed_as_the_signal_comes())  # a cancel would raise CancelledError here
+    with _handlers_restored():  # as fly() does
+        asyncio.run(armed_as_the_signal_comes())  # a cancel would raise CancelledError here
     assert flight.aborting  # the controlled landing's abort stands
+
+
+def test_every_signal_before_arming_cancels_even_after_a_cancel_was_swallowed(
+    tmp_path: Path,
+) -> None:
+    """Python 3.11's wait_for can swallow a cancellation that lands as its inner future
+    finishes; the next Ctrl-C must still stop the flight, not be taken for a repeat."""
+    flight = Flight(_plan(tmp_path), backend=None)  # type: ignore[arg-type]  # (never run)
+
+    async def swallowed_then_signalled_again() -> None:
+        with _signals(flight):
+            signal.raise_signal(signal.SIGINT)
+            try:
+                await asyncio.sleep(1.0)  # the first cancel lands here...
+            except asyncio.CancelledError:
+                task = asyncio.current_task()
+                assert task is not None
+                task.uncancel()  # ...and is swallowed
+            signal.raise_signal(signal.SIGINT)
+            await asyncio.sleep(1.0)  # the second one cancels again
+
+    with _handlers_restored(), pytest.raises(asyncio.CancelledError):
+        asyncio.run(swallowed_then_signalled_again())
+
+
+def test_a_signal_after_the_flight_ended_is_ignored_until_fly_returns(tmp_path: Path) -> None:
+    """Between the flight's end and fly() returning, the link and the logs close: a Ctrl-C
+    there must not raise KeyboardInterrupt and lose a flown flight's report. fly() then
+    gives the process its own handlers back."""
+    flight = Flight(_plan(tmp_path), backend=None)  # type: ignore[arg-type]  # (never run)
+    before = signal.getsignal(signal.SIGINT)
+
+    async def flown_then_closing() -> None:
+        with _signals(flight):
+            flight.flown = True
+        signal.raise_signal(signal.SIGINT)  # the teardown: ignored
+        await asyncio.sleep(0)
+
+    with _handlers_restored():
+        asyncio.run(flown_then_closing())
+    assert signal.getsignal(signal.SIGINT) is before
+    with pytest.raises(KeyboardInterrupt):
+        signal.raise_signal(signal.SIGINT)  # the process's own handler again

@@ -408,6 +408,34 @@ def test_sysid_enforce_drops_every_packet_but_the_ground_stations_and_the_vehicl
     assert autopilot.guided_angle
 
 
+def test_from_4_7_the_ground_station_is_a_range_of_system_ids() -> None:
+    """ArduPilot 4.7 renames SYSID_MYGCS MAV_GCS_SYSID and SYSID_ENFORCE bit 0 of
+    MAV_OPTIONS, and adds MAV_GCS_SYSID_HI: GCS.cpp sysid_is_gcs takes every id from
+    MAV_GCS_SYSID to it, for the failsafe's HEARTBEATs and for accept_packet alike."""
+    params = dict(load_autopilot_config().ardupilot.params)
+    new_names = {"SYSID_MYGCS": "MAV_GCS_SYSID", "SYSID_ENFORCE": "MAV_OPTIONS"}
+    params = {new_names.get(name, name): spec for name, spec in params.items()}
+    params["MAV_GCS_SYSID"] = params["MAV_GCS_SYSID"].model_copy(update={"value": 250})
+    params["MAV_GCS_SYSID_HI"] = params["MAV_GCS_SYSID"].model_copy(update={"value": 253})
+    client, autopilot = make_ardupilot(estimator_ready_s=0.3, params=params)
+    client.run(0.5)
+    for system, counted in ((249, False), (252, True), (254, False), (253, True)):
+        autopilot.ground_station_heard_at = None
+        speaker = mavlink.MAVLink(None, srcSystem=system, srcComponent=190)
+        client.mock.send(speaker.heartbeat_encode(R.MAV_TYPE_GCS, 8, 0, 0, 4).pack(speaker))
+        client.run(0.05)
+        assert (autopilot.ground_station_heard_at is not None) == counted, system
+    answered = {"PARAM_VALUE": 1, "COMMAND_ACK": 1, "AUTOPILOT_VERSION": 1}
+    assert _answers(client, 249) == answered  # MAV_OPTIONS 0: everyone
+    client.send(client.mav.param_set_encode(1, 1, b"MAV_OPTIONS", 1.0, R.MAV_PARAM_TYPE_REAL32))
+    client.run(0.1)
+    assert autopilot.accepted_systems == {250, 251, 252, 253, 1}
+    silent = dict.fromkeys(answered, 0)
+    assert _answers(client, 249) == silent
+    assert _answers(client, 254) == silent
+    assert _answers(client, 251) == answered
+
+
 def test_a_lost_ground_station_is_fs_gcs_enable_and_only_sysid_mygcs_counts() -> None:
     """events.cpp failsafe_gcs_check: FS_GCS_TIMEOUT after the last HEARTBEAT from
     SYSID_MYGCS's system (whatever its type; a MAV_TYPE_GCS from another system is no

@@ -72,3 +72,14 @@ def test_a_heartbeat_after_a_long_silence_is_seen_at_once() -> None:
     _run(status, 3.0, 20.0, 3.0)
     assert status.connected(BOOT_S + 20.0, BOOT_S + 20.0, LOSS_S)
     assert status.heard_at == pytest.approx(BOOT_S + 20.0, abs=1e-6)
+
+
+def test_a_heartbeat_inside_the_boot_gate_seen_at_a_later_tick_is_not_checked_then() -> None:
+    """A HEARTBEAT stamped 2.499 s after boot, first seen by a tick at 2.502 s: PX4 skipped
+    its forced check (inside the gate), so the flag comes from the periodic check at that
+    tick, not from the heartbeat's own time."""
+    status = GcsHeartbeatStatus(BOOT_S)
+    for k in range(1, 834):  # 333 Hz to 2.499 s: no tick lands on 2.5 s
+        assert not status.connected(BOOT_S + k * 0.003, None, LOSS_S)
+    assert status.connected(BOOT_S + 2.502, BOOT_S + 2.499, LOSS_S)
+    assert status.heard_at == pytest.approx(BOOT_S + 2.502, abs=1e-6)

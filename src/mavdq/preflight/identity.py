@@ -161,7 +161,7 @@ async def ardupilot_ground_stations(
         version = decode_flight_sw_version(latest[0].flight_sw_version)
         names = ["MAV_GCS_SYSID"] if (version.major, version.minor) >= (4, 7) else ["SYSID_MYGCS"]
     params = profile.params(endpoint)
-    why = ""
+    unread: list[str] = []
     for name in names:
         try:
             low = await _read_system_id(params, name)
@@ -169,10 +169,10 @@ async def ardupilot_ground_stations(
             if name == "MAV_GCS_SYSID":
                 high = await _read_system_id(params, "MAV_GCS_SYSID_HI")
         except (LinkError, ValueError) as exc:
-            why = why or str(exc)
+            unread.append(str(exc))
             continue
         return GroundStationIds(low, high, name), ""
-    return None, why
+    return None, "; ".join(unread)
 
 
 async def check_source_identity(
@@ -185,8 +185,9 @@ async def check_source_identity(
     ground station at QGroundControl's and MAVProxy's 255/190, mavdq's default), since each
     then takes the other's answers for its own; or when the autopilot's lost-ground-station
     failsafe would count mavdq's HEARTBEATs as another ground station's: on PX4 when mavdq
-    beats as MAV_TYPE_GCS, on ArduPilot when it shares that station's system id and that
-    id is SYSID_MYGCS (read only then: a flight without such a station asks nothing)."""
+    beats as MAV_TYPE_GCS, on ArduPilot when its ground station ids (SYSID_MYGCS; 4.7:
+    MAV_GCS_SYSID..MAV_GCS_SYSID_HI) hold both mavdq's and that station's system id (read
+    only when a ground station is on the link: a flight without one asks nothing)."""
     mav = endpoint.codec.mav
     system, component = mav.srcSystem, mav.srcComponent
     heard = endpoint.packets_from(system, component)
@@ -211,30 +212,34 @@ async def check_source_identity(
             warning=True,
         )
     if endpoint.require_target().autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
-        # ArduPilot counts every HEARTBEAT from its ground station's system id, whatever
-        # its type (GCS_Common.cpp handle_heartbeat: sysid_is_gcs(msg.sysid))
-        hiding = [station for station in stations if station[0] == system]
-        why = ""
-        if hiding:
+        # ArduPilot counts every HEARTBEAT from its ground station's system ids, whatever
+        # its type (GCS_Common.cpp handle_heartbeat: sysid_is_gcs(msg.sysid)); the ids
+        # are read only when a ground station is on the link.
+        hiding, why = [], ""
+        if stations:
             ids, unread = await ardupilot_ground_stations(endpoint, profile)
-            if ids is not None and not ids.counts(system):
-                return CheckResult(
-                    name,
-                    True,
-                    f"{ours}; nothing else on the link sends as it, and ArduPilot's ground "
-                    f"station is {ids.describe()}: its lost-ground-station failsafe counts "
-                    "none of mavdq's HEARTBEATs",
-                    values={**values, "ground_station_ids": ids.describe()},
+            if ids is not None:
+                counted = ids.counts(system)
+                hiding = [st for st in stations if ids.counts(st[0])] if counted else []
+                why = (
+                    "ArduPilot's lost-ground-station failsafe (FS_GCS_ENABLE) counts every "
+                    f"HEARTBEAT from {ids.describe()}, mavdq's among them, so they keep it alive"
                 )
-            counted = ids.describe() if ids is not None else "that system id"
-            why = (
-                "ArduPilot's lost-ground-station failsafe (FS_GCS_ENABLE) counts every "
-                f"HEARTBEAT from {counted}, so mavdq's keep it alive"
-            )
-            if ids is None:
-                why += (
-                    " if it is its ground station's (SYSID_MYGCS, MAV_GCS_SYSID from 4.7; "
-                    f"unread: {unread})"
+                if not counted:
+                    return CheckResult(
+                        name,
+                        True,
+                        f"{ours}; nothing else on the link sends as it, and ArduPilot's "
+                        f"ground station is {ids.describe()}: its lost-ground-station "
+                        "failsafe counts none of mavdq's HEARTBEATs",
+                        values={**values, "ground_station_ids": ids.describe()},
+                    )
+            else:
+                hiding = [station for station in stations if station[0] == system]
+                why = (
+                    "ArduPilot's lost-ground-station failsafe (FS_GCS_ENABLE) counts every "
+                    "HEARTBEAT from that system id, so mavdq's keep it alive if it is its "
+                    f"ground station's (SYSID_MYGCS, MAV_GCS_SYSID from 4.7; unread: {unread})"
                 )
     else:
         hiding = stations if endpoint.beats_as_ground_station else []

@@ -297,6 +297,7 @@ class Flight:
         deadline = clock.time() + limit
         shown, shown_at = "", -math.inf
         while missing := self.backend.estimate_missing(state):
+            self._stop_if_interrupted()
             remaining = deadline - clock.time()
             if remaining <= 0:
                 if missing == PREARM_FAILING:

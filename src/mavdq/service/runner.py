@@ -108,11 +108,12 @@ def fly(plan: FlightPlan, link: LinkChoice, ui: FlightUi) -> FlightOutcome:
     KeyboardInterrupt when a signal came before arming (nothing was flown).
     """
     check_link(plan, link)
-    if link.backend == "mavsdk":
-        return _interrupted_is_keyboard(lambda: asyncio.run(_fly_mavsdk(plan, link, ui)))
-    if link.url is not None:
-        return _interrupted_is_keyboard(lambda: asyncio.run(_fly_real(plan, link, ui)))
-    return _fly_builtin(plan, link, ui)
+    with _handlers_restored():
+        if link.backend == "mavsdk":
+            return _interrupted_is_keyboard(lambda: asyncio.run(_fly_mavsdk(plan, link, ui)))
+        if link.url is not None:
+            return _interrupted_is_keyboard(lambda: asyncio.run(_fly_real(plan, link, ui)))
+        return _fly_builtin(plan, link, ui)
 
 
 def _interrupted_is_keyboard(run: Callable[[], FlightOutcome]) -> FlightOutcome:
@@ -146,15 +147,15 @@ def _signals(flight: Flight) -> Iterator[None]:
     def interrupt(name: str) -> None:
         # Decided on the loop, not in the handler: the handler can run in the middle of the
         # task step that saw the vehicle armed, before ``flown`` is set, and a cancel it
-        # scheduled would then cut an armed flight (no landing hold, no report). Only the
-        # first signal cancels, and none once the flight's end began: a second Ctrl-C
-        # would cut the disarm the first one started.
-        first = not flight.aborting
-        # The abort stands even where an await swallowed the cancellation (Python 3.11's
-        # wait_for does when its inner future finishes at the same moment): the flight
-        # checks it before each stage that commands the vehicle.
+        # scheduled would then cut an armed flight (no landing hold, no report). None
+        # cancels once the flight's end began: a second Ctrl-C would cut the disarm the
+        # first one started. Every signal before that cancels again: where an await
+        # swallowed a cancellation (Python 3.11's wait_for does when its inner future
+        # finishes at the same moment), the next Ctrl-C still stops the flight.
+        # The abort stands either way: the flight checks it before each stage that
+        # commands the vehicle, and while it waits for the estimate.
         flight.abort(name)
-        if first and not flight.flown and not flight.finishing and task is not None:
+        if not flight.flown and not flight.finishing and task is not None:
             task.cancel()
 
     def on_signal(signum: int, _frame: object) -> None:
@@ -170,8 +171,29 @@ def _signals(flight: Flight) -> Iterator[None]:
     try:
         yield
     finally:
+        for sig in previous:
+            # until fly() returns (_handlers_restored): the link and the logs are closing,
+            # and a KeyboardInterrupt there would lose the report of a flight that flew
+            signal.signal(sig, _ignored)
+
+
+def _ignored(_signum: int, _frame: object) -> None:
+    """A signal after the flight's end: nothing is left to stop."""
+
+
+@contextlib.contextmanager
+def _handlers_restored() -> Iterator[None]:
+    """The process's own signal handlers back once ``fly`` returns (between the flight's
+    end and that, :func:`_signals` leaves them ignored)."""
+    previous: dict[signal.Signals, Any] = {}
+    for sig in FLIGHT_SIGNALS:
+        previous[sig] = signal.getsignal(sig)
+    try:
+        yield
+    finally:
         for sig, handler in previous.items():
-            signal.signal(sig, signal.SIG_DFL if handler is None else handler)
+            with contextlib.suppress(ValueError):  # not the main thread (tests)
+                signal.signal(sig, signal.SIG_DFL if handler is None else handler)
 
 
 # --- mavdq's own link -------------------------------------------------------------------

@@ -101,6 +101,12 @@ GUIDED_OPTION_THRUST_AS_THRUST = 1 << 3  # ModeGuided::Option::SetAttitudeTarget
 UNIT_QUATERNION_TOLERANCE = 1e-3  # Quaternion::is_unit_length
 
 
+_GCS_ID_PARAMS = frozenset(
+    {"SYSID_ENFORCE", "SYSID_MYGCS", "MAV_OPTIONS", "MAV_GCS_SYSID", "MAV_GCS_SYSID_HI"}
+)
+"""the parameters that say whose packets ArduPilot takes (4.7 renamed the first two)"""
+
+
 class ArduPilotAutopilot(MockAutopilot[int]):
     """ArduPilot Copter 4.5 as a client on SITL's SERIAL0 (TCP 5760) sees it."""
 
@@ -145,21 +151,37 @@ class ArduPilotAutopilot(MockAutopilot[int]):
         self._enforce_gcs_sysid()
 
     def on_param_changed(self, name: str) -> None:
-        if name in ("SYSID_ENFORCE", "SYSID_MYGCS"):
+        if name in _GCS_ID_PARAMS:
             self._enforce_gcs_sysid()
 
+    def ground_station_ids(self) -> range:
+        """GCS.cpp ``sysid_is_gcs``: SYSID_MYGCS; from 4.7 (a parameter table with 4.7's
+        names) MAV_GCS_SYSID alone, or up to MAV_GCS_SYSID_HI when that is above it."""
+        params = self.params
+        if "MAV_GCS_SYSID" not in params:
+            low = int(params.get("SYSID_MYGCS"))
+            return range(low, low + 1)
+        low = int(params.get("MAV_GCS_SYSID"))
+        high = int(params.get("MAV_GCS_SYSID_HI")) if "MAV_GCS_SYSID_HI" in params else low
+        return range(low, max(high, low) + 1)
+
     def from_ground_station(self, msg: Message) -> bool:
-        """Any HEARTBEAT from SYSID_MYGCS's system, whatever its type (GCS_Common.cpp
-        handle_heartbeat: ``sysid_is_gcs(msg.sysid)``, then ``sysid_mygcs_seen``)."""
-        return bool(msg.get_srcSystem() == int(self.params.get("SYSID_MYGCS")))
+        """Any HEARTBEAT from a ground station's system id, whatever its type
+        (GCS_Common.cpp handle_heartbeat: ``sysid_is_gcs(msg.sysid)``, then
+        ``sysid_mygcs_seen``)."""
+        return msg.get_srcSystem() in self.ground_station_ids()
 
     def _enforce_gcs_sysid(self) -> None:
-        """SYSID_ENFORCE 1: packets only from SYSID_MYGCS and the vehicle's own system id
-        (its companion), the rest dropped without an answer (GCS_Common.cpp
-        GCS_MAVLINK::accept_packet; 4.7 renames them MAV_OPTIONS bit 0 and MAV_GCS_SYSID)."""
-        if int(self.params.get("SYSID_ENFORCE")):
-            gcs = int(self.params.get("SYSID_MYGCS"))
-            self.accepted_systems = frozenset({gcs, self.codec.system_id})
+        """SYSID_ENFORCE 1 (4.7: MAV_OPTIONS bit 0): packets only from the ground station's
+        system ids and the vehicle's own (its companion), the rest dropped without an answer
+        (GCS_Common.cpp GCS_MAVLINK::accept_packet)."""
+        params = self.params
+        if "MAV_OPTIONS" in params:
+            enforcing = int(params.get("MAV_OPTIONS")) & 1
+        else:
+            enforcing = int(params.get("SYSID_ENFORCE"))
+        if enforcing:
+            self.accepted_systems = frozenset({*self.ground_station_ids(), self.codec.system_id})
         else:
             self.accepted_systems = None
 

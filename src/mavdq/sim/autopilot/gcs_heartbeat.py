@@ -90,6 +90,8 @@ class GcsHeartbeatStatus:
         return now_us
 
     def _check(self, t_us: int) -> None:
+        if t_us <= HEARTBEAT_TIMEOUT_US:
+            return  # a heartbeat that came inside the boot gate, seen at a later tick
         assert self._heartbeat_us is not None
         self._flag = t_us <= HEARTBEAT_TIMEOUT_US + self._heartbeat_us
         self._checked_us = t_us
