@@ -204,9 +204,12 @@ def test_every_signal_before_arming_cancels_even_after_a_cancel_was_swallowed(
 def test_a_signal_after_the_flight_ended_is_ignored_until_fly_returns(tmp_path: Path) -> None:
     """Between the flight's end and fly() returning, the link and the logs close: a Ctrl-C
     there must not raise KeyboardInterrupt and lose a flown flight's report. fly() then
-    gives the process its own handlers back."""
+    gives the process its own handler back."""
     flight = Flight(_plan(tmp_path), backend=None)  # type: ignore[arg-type]  # (never run)
-    before = signal.getsignal(signal.SIGINT)
+    seen: list[int] = []
+
+    def own(signum: int, _frame: object) -> None:  # the process's handler (xdist's may ignore)
+        seen.append(signum)
 
     async def flown_then_closing() -> None:
         with _signals(flight):
@@ -214,8 +217,12 @@ def test_a_signal_after_the_flight_ended_is_ignored_until_fly_returns(tmp_path: 
         signal.raise_signal(signal.SIGINT)  # the teardown: ignored
         await asyncio.sleep(0)
 
-    with _handlers_restored():
-        asyncio.run(flown_then_closing())
-    assert signal.getsignal(signal.SIGINT) is before
-    with pytest.raises(KeyboardInterrupt):
-        signal.raise_signal(signal.SIGINT)  # the process's own handler again
+    previous = signal.signal(signal.SIGINT, own)
+    try:
+        with _handlers_restored():
+            asyncio.run(flown_then_closing())
+        assert seen == [] and signal.getsignal(signal.SIGINT) is own
+        signal.raise_signal(signal.SIGINT)
+        assert seen == [signal.SIGINT]
+    finally:
+        signal.signal(signal.SIGINT, previous)
