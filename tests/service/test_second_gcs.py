@@ -602,7 +602,7 @@ def test_on_ardupilot_a_shared_system_id_that_is_not_sysid_mygcs_hides_nothing(
 ) -> None:
     """With SYSID_MYGCS 254, ArduPilot's failsafe watches system 254: mavdq at 255/191 beside
     QGroundControl (255/190) keeps nothing alive, and preflight, which reads SYSID_MYGCS
-    once it sees a ground station with mavdq's system id, does not warn. With 255 it does
+    once it hears a ground station, does not warn. With 255 it does
     (ardupilot-gcs-system-id below)."""
     flown = _fly(
         tmp_path,

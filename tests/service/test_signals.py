@@ -23,7 +23,7 @@ from mavdq.config import load_controller_config
 from mavdq.mission import load_mission
 from mavdq.mission.loader import mission_config_path
 from mavdq.service.flight import Flight, FlightPlan
-from mavdq.service.runner import LinkChoice, _handlers_restored, _signals, fly
+from mavdq.service.runner import LinkChoice, _signals, fly, held_signals
 from mavdq.sim.autopilot import build_autopilot
 
 REPO = Path(__file__).resolve().parents[2]
@@ -173,7 +173,7 @@ def test_a_signal_taken_just_before_the_armed_state_was_seen_lands_not_cancels(
             await asyncio.sleep(0)  # the loop takes the signal
             await asyncio.sleep(0)
 
-    with _handlers_restored():  # as fly() does
+    with held_signals():  # as fly() does
         asyncio.run(armed_as_the_signal_comes())  # a cancel would raise CancelledError here
     assert flight.aborting  # the controlled landing's abort stands
 
@@ -197,32 +197,69 @@ def test_every_signal_before_arming_cancels_even_after_a_cancel_was_swallowed(
             signal.raise_signal(signal.SIGINT)
             await asyncio.sleep(1.0)  # the second one cancels again
 
-    with _handlers_restored(), pytest.raises(asyncio.CancelledError):
+    with held_signals(), pytest.raises(asyncio.CancelledError):
         asyncio.run(swallowed_then_signalled_again())
 
 
-def test_a_signal_after_the_flight_ended_is_ignored_until_fly_returns(tmp_path: Path) -> None:
-    """Between the flight's end and fly() returning, the link and the logs close: a Ctrl-C
-    there must not raise KeyboardInterrupt and lose a flown flight's report. fly() then
-    gives the process its own handler back."""
-    flight = Flight(_plan(tmp_path), backend=None)  # type: ignore[arg-type]  # (never run)
-    seen: list[int] = []
+class Recorded:
+    """The process's own handler for SIGINT while a test lasts (an xdist worker's need not
+    raise KeyboardInterrupt): the signals it got."""
 
-    def own(signum: int, _frame: object) -> None:  # the process's handler (xdist's may ignore)
-        seen.append(signum)
+    def __init__(self) -> None:
+        self.seen: list[int] = []
 
-    async def flown_then_closing() -> None:
+    def __call__(self, signum: int, _frame: object) -> None:
+        self.seen.append(signum)
+
+    def __enter__(self) -> Recorded:
+        self._previous = signal.signal(signal.SIGINT, self)
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        signal.signal(signal.SIGINT, self._previous)
+
+
+def _closing_after(flight: Flight, flown: bool, signals: int) -> None:
+    """A flight that ended (flown or not), then ``signals`` Ctrl-Cs while it closes."""
+
+    async def closing() -> None:
         with _signals(flight):
-            flight.flown = True
-        signal.raise_signal(signal.SIGINT)  # the teardown: ignored
+            flight.flown = flown
+        for _ in range(signals):
+            signal.raise_signal(signal.SIGINT)
         await asyncio.sleep(0)
 
-    previous = signal.signal(signal.SIGINT, own)
-    try:
-        with _handlers_restored():
-            asyncio.run(flown_then_closing())
-        assert seen == [] and signal.getsignal(signal.SIGINT) is own
-        signal.raise_signal(signal.SIGINT)
-        assert seen == [signal.SIGINT]
-    finally:
-        signal.signal(signal.SIGINT, previous)
+    asyncio.run(closing())
+
+
+def test_a_signal_after_a_flown_flight_waits_for_its_report_then_is_raised(
+    tmp_path: Path,
+) -> None:
+    """While the link and the logs close and the report is written (``held_signals``, as
+    ``mavdq fly`` wraps it), a Ctrl-C after a flight that flew is held: a KeyboardInterrupt
+    there would lose the report. It reaches the process's own handler when the block ends,
+    and that handler is back."""
+    flight = Flight(_plan(tmp_path), backend=None)  # type: ignore[arg-type]  # (never run)
+    with Recorded() as own:
+        with held_signals():
+            _closing_after(flight, flown=True, signals=1)
+            assert own.seen == []  # held: the report is written here
+        assert own.seen == [signal.SIGINT]
+        assert signal.getsignal(signal.SIGINT) is own
+
+
+@pytest.mark.parametrize(
+    ("flown", "signals"), [(True, 2), (False, 1)], ids=["a-second-one", "nothing-flown"]
+)
+def test_a_late_signal_goes_through_at_once_when_nothing_is_left_to_keep(
+    tmp_path: Path, flown: bool, signals: int
+) -> None:
+    """A second Ctrl-C while a flown flight closes (a close that hangs must stay
+    stoppable), or any after a flight that never flew, reaches the process's own handler
+    at once."""
+    flight = Flight(_plan(tmp_path), backend=None)  # type: ignore[arg-type]  # (never run)
+    with Recorded() as own:
+        with held_signals():
+            _closing_after(flight, flown=flown, signals=signals)
+            assert own.seen == [signal.SIGINT]
+        assert own.seen == [signal.SIGINT]  # nothing left held

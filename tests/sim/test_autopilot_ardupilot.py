@@ -8,6 +8,7 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import all as mavlink
 
+from mavdq.errors import ConfigError
 from mavdq.preflight.readiness import flags_verdict
 from mavdq.sim.autopilot import create_autopilot, load_autopilot_config
 from mavdq.sim.lockstep import LockstepMock
@@ -503,3 +504,11 @@ def test_a_gcs_failsafe_on_the_ground_refuses_arming_until_it_is_cleared() -> No
     client.run(0.1)
     client.command(R.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     assert client.ack(R.MAV_CMD_COMPONENT_ARM_DISARM) == [R.MAV_RESULT_ACCEPTED]
+
+
+def test_a_table_that_mixes_4_5s_and_4_7s_ground_station_names_is_refused() -> None:
+    """4.7's MAV_GCS_SYSID_HI beside 4.5's SYSID_MYGCS would be read as neither does."""
+    params = dict(load_autopilot_config().ardupilot.params)
+    params["MAV_GCS_SYSID_HI"] = params["SYSID_MYGCS"]
+    with pytest.raises(ConfigError, match="all of one; this table has MAV_GCS_SYSID_HI, SYSID"):
+        make_ardupilot(params=params)

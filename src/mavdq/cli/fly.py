@@ -239,7 +239,7 @@ def run(args: argparse.Namespace) -> int:
     from mavdq.mission import load_mission
     from mavdq.mission.loader import mission_config_path
     from mavdq.service.flight import FlightPlan
-    from mavdq.service.runner import check_link, fly, write_report
+    from mavdq.service.runner import check_link, fly, held_signals, write_report
 
     _check_options(args)
     mission_path = resolve_path(args.mission, kind="missions")
@@ -272,13 +272,14 @@ def run(args: argparse.Namespace) -> int:
     check_link(plan, link)  # before the serial budget: a backend refusal names the option
     ui = ConsoleUi(args.quiet)
     _serial_budget(plan.connection, config, link.signing is not None, ui)
-    try:
-        outcome = fly(plan, link, ui)
-    finally:
-        ui.end_progress()
-    try:
-        write_report(outcome, args.report)
-    except OSError as exc:
-        raise UserError(f"cannot write the report: {exc.filename}: {exc.strerror}") from None
-    _summary(outcome, mission.criteria)
+    with held_signals():  # a Ctrl-C once the flight has flown waits for its report
+        try:
+            outcome = fly(plan, link, ui)
+        finally:
+            ui.end_progress()
+        try:
+            write_report(outcome, args.report)
+        except OSError as exc:
+            raise UserError(f"cannot write the report: {exc.filename}: {exc.strerror}") from None
+        _summary(outcome, mission.criteria)
     return outcome.exit_code

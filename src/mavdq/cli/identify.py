@@ -208,7 +208,7 @@ def identification_flight(
     from mavdq.config import load_controller_config
     from mavdq.identify.excited import ExcitedController, excitation_mission
     from mavdq.service.flight import FlightPlan
-    from mavdq.service.runner import check_link, fly, write_report
+    from mavdq.service.runner import check_link, fly, held_signals, write_report
 
     config = load_controller_config(base)
     settings = config.excitation
@@ -242,18 +242,19 @@ def identification_flight(
     )
     check_link(plan, link)
     shown = ExcitationUi(ui, made)
-    try:
-        outcome = fly(plan, link, shown)
-    finally:
-        shown.end_progress()
-    if not made or not (outcome.log_dir / "flight.csv").is_file():
-        raise UserError("the identification flight did not fly (no flight log)")
-    # what ran to its end: `identify --log` on this folder refuses what the live run does
-    outcome.report[EXCITATION_KEY] = _excitation_record(made[0])
-    try:
-        write_report(outcome, None)  # report.json beside the log, as fly writes it
-    except OSError as exc:
-        raise UserError(f"cannot write the report: {exc.filename}: {exc.strerror}") from None
+    with held_signals():  # a Ctrl-C once the flight has flown waits for its report
+        try:
+            outcome = fly(plan, link, shown)
+        finally:
+            shown.end_progress()
+        if not made or not (outcome.log_dir / "flight.csv").is_file():
+            raise UserError("the identification flight did not fly (no flight log)")
+        # what ran to its end: `identify --log` on this folder refuses what the live run does
+        outcome.report[EXCITATION_KEY] = _excitation_record(made[0])
+        try:
+            write_report(outcome, None)  # report.json beside the log, as fly writes it
+        except OSError as exc:
+            raise UserError(f"cannot write the report: {exc.filename}: {exc.strerror}") from None
     return outcome.log_dir, made[0], list(outcome.report["failsafes"])
 
 

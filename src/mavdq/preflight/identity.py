@@ -216,9 +216,11 @@ async def check_source_identity(
         # its type (GCS_Common.cpp handle_heartbeat: sysid_is_gcs(msg.sysid)); the ids
         # are read only when a ground station is on the link.
         hiding, why = [], ""
+        extra: dict[str, str] = {}
         if stations:
             ids, unread = await ardupilot_ground_stations(endpoint, profile)
             if ids is not None:
+                extra["ground_station_ids"] = ids.describe()
                 counted = ids.counts(system)
                 hiding = [st for st in stations if ids.counts(st[0])] if counted else []
                 why = (
@@ -232,7 +234,7 @@ async def check_source_identity(
                         f"{ours}; nothing else on the link sends as it, and ArduPilot's "
                         f"ground station is {ids.describe()}: its lost-ground-station "
                         "failsafe counts none of mavdq's HEARTBEATs",
-                        values={**values, "ground_station_ids": ids.describe()},
+                        values={**values, **extra},
                     )
             else:
                 hiding = [station for station in stations if station[0] == system]
@@ -242,6 +244,7 @@ async def check_source_identity(
                     f"ground station's (SYSID_MYGCS, MAV_GCS_SYSID from 4.7; unread: {unread})"
                 )
     else:
+        extra = {}
         hiding = stations if endpoint.beats_as_ground_station else []
         why = (
             "mavdq beats as a ground station (MAV_TYPE_GCS), and PX4's lost-ground-station "
@@ -256,7 +259,7 @@ async def check_source_identity(
             "on a companion computer give mavdq the vehicle's system id and component 191 "
             "(--source-system/--source-component): it then beats as "
             "MAV_TYPE_ONBOARD_CONTROLLER, under a system id of its own",
-            {**values, "ground_stations": other},
+            {**values, "ground_stations": other, **extra},
             warning=True,
         )
     return CheckResult(name, True, f"{ours}; nothing else on the link sends as it", values=values)

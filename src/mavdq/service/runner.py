@@ -15,6 +15,7 @@ import contextlib
 import dataclasses
 import json
 import signal
+import threading
 import time
 from collections.abc import AsyncIterator, Callable, Coroutine, Iterator
 from dataclasses import dataclass
@@ -108,7 +109,7 @@ def fly(plan: FlightPlan, link: LinkChoice, ui: FlightUi) -> FlightOutcome:
     KeyboardInterrupt when a signal came before arming (nothing was flown).
     """
     check_link(plan, link)
-    with _handlers_restored():
+    with held_signals():
         if link.backend == "mavsdk":
             return _interrupted_is_keyboard(lambda: asyncio.run(_fly_mavsdk(plan, link, ui)))
         if link.url is not None:
@@ -168,32 +169,70 @@ def _signals(flight: Flight) -> Iterator[None]:
     for sig in FLIGHT_SIGNALS:
         with contextlib.suppress(ValueError):  # not the main thread (tests)
             previous[sig] = signal.signal(sig, on_signal)
+
+    def late(signum: int, _frame: object) -> None:
+        hold = _HOLD
+        if hold is not None and flight.flown and hold.held is None:
+            hold.held = signum  # the link and the logs close, the report is still to come
+            return
+        # nothing flown to keep, or a second one (a close that hangs): the process's own
+        # handler takes it now, in place of the one held
+        if hold is not None:
+            hold.held = None
+            hold.restore()
+        else:
+            for sig, handler in previous.items():
+                signal.signal(sig, signal.SIG_DFL if handler is None else handler)
+        signal.raise_signal(signum)
+
     try:
         yield
     finally:
         for sig in previous:
-            # until fly() returns (_handlers_restored): the link and the logs are closing,
-            # and a KeyboardInterrupt there would lose the report of a flight that flew
-            signal.signal(sig, _ignored)
+            signal.signal(sig, late)
 
 
-def _ignored(_signum: int, _frame: object) -> None:
-    """A signal after the flight's end: nothing is left to stop."""
+class _Hold:
+    """The process's own signal handlers while :func:`held_signals` lasts, and the one
+    signal it holds for its end."""
+
+    def __init__(self) -> None:
+        self.handlers = {sig: signal.getsignal(sig) for sig in FLIGHT_SIGNALS}
+        self.held: int | None = None
+
+    def restore(self) -> None:
+        for sig, handler in self.handlers.items():
+            signal.signal(sig, signal.SIG_DFL if handler is None else handler)
+
+
+_HOLD: _Hold | None = None
+"""the outermost :func:`held_signals` of the main thread"""
 
 
 @contextlib.contextmanager
-def _handlers_restored() -> Iterator[None]:
-    """The process's own signal handlers back once ``fly`` returns (between the flight's
-    end and that, :func:`_signals` leaves them ignored)."""
-    previous: dict[signal.Signals, Any] = {}
-    for sig in FLIGHT_SIGNALS:
-        previous[sig] = signal.getsignal(sig)
+def held_signals() -> Iterator[None]:
+    """Around a flight and what follows it (``fly`` itself, and the command's report and
+    summary around that): a signal after a flight that flew is held until the block ends,
+    then raised to the process's own handler, so the report is written first; a second
+    one is raised at once, so a close that hangs can still be stopped. The process's
+    handlers are back when the block ends. The outermost block holds; inner ones and
+    other threads (a campaign's workers, which take no signals) change nothing."""
+    global _HOLD
+    if _HOLD is not None or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    hold = _HOLD = _Hold()
+    failed = False
     try:
         yield
+    except BaseException:
+        failed = True  # its own error is what the caller sees
+        raise
     finally:
-        for sig, handler in previous.items():
-            with contextlib.suppress(ValueError):  # not the main thread (tests)
-                signal.signal(sig, signal.SIG_DFL if handler is None else handler)
+        _HOLD = None
+        hold.restore()
+        if hold.held is not None and not failed:
+            signal.raise_signal(hold.held)
 
 
 # --- mavdq's own link -------------------------------------------------------------------

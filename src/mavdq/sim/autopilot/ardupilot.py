@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import all as mavlink
 
+from mavdq.errors import ConfigError
 from mavdq.sim.autopilot import telemetry
 from mavdq.sim.autopilot.base import MockAutopilot
 from mavdq.sim.autopilot.commands import ACCEPTED, DENIED, FAILED, UNSUPPORTED, Command
@@ -49,6 +50,7 @@ from mavdq.sim.autopilot.streams import data_stream_members
 
 if TYPE_CHECKING:
     from mavdq.link.endpoint import Message
+    from mavdq.sim.autopilot.params import ParamTable
 
 # ArduCopter/mode.h
 STABILIZE, ACRO, ALT_HOLD, AUTO, GUIDED, LOITER, RTL, CIRCLE = 0, 1, 2, 3, 4, 5, 6, 7
@@ -101,10 +103,22 @@ GUIDED_OPTION_THRUST_AS_THRUST = 1 << 3  # ModeGuided::Option::SetAttitudeTarget
 UNIT_QUATERNION_TOLERANCE = 1e-3  # Quaternion::is_unit_length
 
 
-_GCS_ID_PARAMS = frozenset(
-    {"SYSID_ENFORCE", "SYSID_MYGCS", "MAV_OPTIONS", "MAV_GCS_SYSID", "MAV_GCS_SYSID_HI"}
-)
-"""the parameters that say whose packets ArduPilot takes (4.7 renamed the first two)"""
+_GCS_ID_PARAMS_4_5 = frozenset({"SYSID_MYGCS", "SYSID_ENFORCE"})
+_GCS_ID_PARAMS_4_7 = frozenset({"MAV_GCS_SYSID", "MAV_GCS_SYSID_HI", "MAV_OPTIONS"})
+_GCS_ID_PARAMS = _GCS_ID_PARAMS_4_5 | _GCS_ID_PARAMS_4_7
+"""the parameters that say whose packets ArduPilot takes, by 4.5's and by 4.7's names"""
+
+
+def _check_gcs_id_names(params: ParamTable) -> None:
+    """One naming of the ground station's ids, 4.5's or 4.7's, whole: a table that mixes
+    them would be read as neither ArduPilot reads it."""
+    present = {name for name in _GCS_ID_PARAMS if name in params}
+    if present not in (_GCS_ID_PARAMS_4_5, _GCS_ID_PARAMS_4_7):
+        raise ConfigError(
+            "the ArduPilot mock's parameters name the ground station as 4.5 does "
+            "(SYSID_MYGCS, SYSID_ENFORCE) or as 4.7 does (MAV_GCS_SYSID, MAV_GCS_SYSID_HI, "
+            f"MAV_OPTIONS), all of one; this table has {', '.join(sorted(present)) or 'none'}"
+        )
 
 
 class ArduPilotAutopilot(MockAutopilot[int]):
@@ -148,6 +162,7 @@ class ArduPilotAutopilot(MockAutopilot[int]):
         self._set_angle_boost(False)
         self.failsafe_gcs = False
         """Copter's failsafe.gcs: the ground station is lost (FS_GCS_ENABLE set)"""
+        _check_gcs_id_names(self.params)
         self._enforce_gcs_sysid()
 
     def on_param_changed(self, name: str) -> None:
