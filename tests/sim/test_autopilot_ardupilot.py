@@ -464,6 +464,43 @@ def test_a_lost_ground_station_is_fs_gcs_enable_and_only_sysid_mygcs_counts() ->
     assert "GCS Failsafe Cleared" in [m.text for m in of_type(client.run(0.1), "STATUSTEXT")]
 
 
+def test_a_ground_stations_sticks_keep_its_link_alive_as_its_heartbeats_do() -> None:
+    """GCS_Common.cpp: RC_CHANNELS_OVERRIDE from SYSID_MYGCS's system, and MANUAL_CONTROL
+    from it aimed at this vehicle, end in sysid_mygcs_seen, as its HEARTBEAT does: no
+    failsafe while they come. From another system, or aimed at another vehicle, they do
+    not count, and FS_GCS_TIMEOUT after the last that did the failsafe comes."""
+    client, autopilot = ready_in_guided()
+    _param_set(client, "FS_GCS_ENABLE", 1)
+    _param_set(client, "FS_GCS_TIMEOUT", 5.0)
+    takeoff(client, autopilot, altitude=2.0)
+    ours = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    other = mavlink.MAVLink(None, srcSystem=200, srcComponent=190)
+    client.mock.send(ours.heartbeat_encode(R.MAV_TYPE_GCS, 8, 0, 0, 4).pack(ours))
+    released = (65535,) * 8
+
+    def override(by: Any) -> bytes:
+        return bytes(by.rc_channels_override_encode(1, 1, *released).pack(by))
+
+    def sticks(by: Any, target: int) -> bytes:
+        return bytes(by.manual_control_encode(target, 0, 0, 500, 0, 0).pack(by))
+
+    for counted in (override(ours), sticks(ours, 1)):
+        for _ in range(14):  # 7 s: longer than FS_GCS_TIMEOUT
+            client.mock.send(counted)
+            client.run(0.5)
+        assert autopilot.mode_name() == "GUIDED"
+    last = client.mock.now - 0.5  # the last that counted
+    got: list[Any] = []
+    while client.mock.now < last + 4.9:
+        for ignored in (override(other), sticks(other, 1), sticks(ours, 2)):
+            client.mock.send(ignored)
+        got += client.run(0.5)
+    assert autopilot.mode_name() == "GUIDED"
+    got += client.run(0.3)
+    assert autopilot.mode_name() == "RTL"
+    assert [m.text for m in of_type(got, "STATUSTEXT")] == ["GCS Failsafe"]
+
+
 def _gcs_failsafe_armed_in(mode: int, fs_gcs_enable: int) -> tuple[Client, Any, list[Any]]:
     """GUIDED take-off under a ground station (255) that then goes; switched to ``mode``
     before it does: what FS_GCS_ENABLE ``fs_gcs_enable`` does 5 s later."""

@@ -164,6 +164,11 @@ class ArduPilotAutopilot(MockAutopilot[int]):
         """Copter's failsafe.gcs: the ground station is lost (FS_GCS_ENABLE set)"""
         _check_gcs_id_names(self.params)
         self._enforce_gcs_sysid()
+        # The sticks of a ground station keep its link alive as its HEARTBEATs do
+        # (GCS_Common.cpp handle_rc_channels_override, handle_manual_control: each ends in
+        # sysid_mygcs_seen). What they would steer is not modelled: the mock has no RC.
+        self._handlers[mavlink.MAVLINK_MSG_ID_RC_CHANNELS_OVERRIDE] = self._on_rc_override
+        self._handlers[mavlink.MAVLINK_MSG_ID_MANUAL_CONTROL] = self._on_manual_control
 
     def on_param_changed(self, name: str) -> None:
         if name in _GCS_ID_PARAMS:
@@ -185,6 +190,17 @@ class ArduPilotAutopilot(MockAutopilot[int]):
         (GCS_Common.cpp handle_heartbeat: ``sysid_is_gcs(msg.sysid)``, then
         ``sysid_mygcs_seen``)."""
         return msg.get_srcSystem() in self.ground_station_ids()
+
+    def _on_rc_override(self, msg: Message) -> None:
+        """RC_CHANNELS_OVERRIDE from a ground station's system id counts as hearing it."""
+        if msg.get_srcSystem() in self.ground_station_ids():
+            self.ground_station_heard_at = self.now
+
+    def _on_manual_control(self, msg: Message) -> None:
+        """MANUAL_CONTROL counts only from a ground station's system id and aimed at this
+        vehicle (``target``), as ArduPilot takes it."""
+        if msg.get_srcSystem() in self.ground_station_ids() and msg.target == self.codec.system_id:
+            self.ground_station_heard_at = self.now
 
     def _enforce_gcs_sysid(self) -> None:
         """SYSID_ENFORCE 1 (4.7: MAV_OPTIONS bit 0): packets only from the ground station's
@@ -486,8 +502,8 @@ class ArduPilotAutopilot(MockAutopilot[int]):
         """ArduCopter/events.cpp failsafe_gcs_check: once the ground station was heard, no
         HEARTBEAT from it for FS_GCS_TIMEOUT is a GCS failsafe (one event per loss, armed
         or not; arming is refused while it lasts), acted on by failsafe_gcs_on_event; its
-        HEARTBEAT clears it. (Copter checks at 3.3 Hz, the mock at its control rate, and
-        counts HEARTBEATs only, not RC_CHANNELS_OVERRIDE or MANUAL_CONTROL.)"""
+        HEARTBEAT clears it. (Copter checks at 3.3 Hz, the mock at its control rate.) Its
+        RC_CHANNELS_OVERRIDE and MANUAL_CONTROL count as its HEARTBEATs do."""
         action = int(self.params.get("FS_GCS_ENABLE"))
         heard = self.ground_station_heard_at
         if action == 0 or heard is None:
