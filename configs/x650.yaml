@@ -40,7 +40,7 @@ channels:
     K: [0.3364, 0.2803]
     f: 4.0
 limits:
-  tilt_deg: 30.0
+  tilt_deg: 30.0              # the vehicle's tilt, not each angle (PX4 MPC_TILTMAX_AIR)
   tilt_rate_gain: 5.0         # 1/s: the rate command that pulls the angle back inside the limit
   roll_pitch_rate_dps: 120.0
   yaw_rate_dps: 60.0

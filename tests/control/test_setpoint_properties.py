@@ -111,15 +111,30 @@ def _check_rate_setpoint(
     # limit it pulls back toward it; unless a body rate was cut, which mixes the channels.
     clamped = abs(p) >= rp - TOL or abs(q) >= rp - TOL or abs(r) >= yr - TOL
     tilt, gain = radians(limits.tilt_deg), limits.tilt_rate_gain
+    box = {}
     for channel, angle in (("x", -pitch), ("y", roll)) if not clamped else ():
         u = applied[channel].u
         upper = min(rp, max(-rp, gain * (tilt - angle)))
         lower = max(-rp, min(rp, gain * (-tilt - angle)))
+        box[channel] = (lower, upper)
         assert lower - TOL <= u <= upper + TOL, (channel, angle, u)
         if angle > tilt:
             assert u < 0.0, (channel, angle, u)
         if angle < -tilt:
             assert u > 0.0, (channel, angle, u)
+
+    # And the vehicle's tilt T (cos T = cos φ cos θ), not each angle alone: its rate
+    # ∇T·(θ_ch', φ') is held to gain·(limit − T), at least −rate, so a diagonal beyond the
+    # limit pulls back too; as far as each channel's own bounds (which win) allow.
+    cos_t = cos(roll) * cos(pitch)
+    if not clamped and cos_t < 1.0 - 1e-9:
+        sin_t = math.sqrt(1.0 - cos_t * cos_t)
+        g_x, g_y = cos(roll) * math.sin(-pitch) / sin_t, math.sin(roll) * cos(pitch) / sin_t
+        t_dot = g_x * applied["x"].u + g_y * applied["y"].u
+        (lo_x, hi_x), (lo_y, hi_y) = box["x"], box["y"]
+        least = min(g_x * lo_x, g_x * hi_x) + min(g_y * lo_y, g_y * hi_y)
+        bound = max(-rp, gain * (tilt - math.acos(cos_t)), least)
+        assert t_dot <= bound + 1e-6, (roll, pitch, t_dot, bound)
 
     # Vertical speed: the acceleration the thrust asks for, b_z·(T·tilt − T_hover).
     hover = config.channels.z.model.hover_thrust

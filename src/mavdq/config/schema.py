@@ -158,10 +158,13 @@ class _VerticalSpeedLimits(StrictModel):
 class RateLimits(_VerticalSpeedLimits):
     """Saturation of the rate-level outputs; the compensators see the applied values."""
 
-    tilt_deg: Annotated[float, Field(gt=0.0, lt=80.0)]
+    tilt_deg: Annotated[float, Field(gt=0.0, lt=80.0)] = Field(
+        description="the vehicle's tilt (cos tilt = cos roll cos pitch) above this is pulled "
+        "back, as PX4's MPC_TILTMAX_AIR and ArduPilot's ANGLE_MAX bound it"
+    )
     tilt_rate_gain: PositiveFloat = Field(
-        description="1/s; near the tilt limit the angle channel's rate command is held to "
-        "tilt_rate_gain * (tilt limit - angle)"
+        description="1/s; near the tilt limit the angle channel's rate command, and the "
+        "tilt's own rate, are held to tilt_rate_gain * (tilt limit - angle or tilt)"
     )
     roll_pitch_rate_dps: PositiveFloat
     yaw_rate_dps: PositiveFloat

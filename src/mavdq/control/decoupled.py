@@ -14,7 +14,7 @@ attitude used by the frame mapping and the output conversion.
 
 from __future__ import annotations
 
-from math import cos, isfinite, pi, radians, sin
+from math import acos, cos, isfinite, pi, radians, sin, sqrt
 
 from mavdq.config.schema import ControllerConfig, RateControllerConfig
 from mavdq.control.base import ControllerStatus
@@ -134,8 +134,11 @@ class DecoupledController:
 
     def level_setpoint(self, roll: float, pitch: float) -> Setpoint:
         """Rate level: ``-tilt_rate_gain`` times the tilt, within the rate limit, at the
-        model's hover thrust; torque level: no torque, the configured weight as lift."""
+        model's hover thrust; torque level: no torque, the configured weight as lift. A
+        non-finite angle counts as level: NaN passes every clamp (a roll rate at the limit)."""
         if self.input_level == "rate":
+            if not (isfinite(roll) and isfinite(pitch)):
+                roll = pitch = 0.0
             limit, gain = self._rp_rate, self._tilt_gain
             p = max(-limit, min(limit, -gain * roll))
             q = max(-limit, min(limit, -gain * pitch))
@@ -286,12 +289,55 @@ class DecoupledController:
         lower = -rate if lower < -rate else (rate if lower > rate else lower)
         return lower, upper
 
+    def _tilt_limited(
+        self, u_x: float, u_y: float, roll: float, pitch: float, box: tuple[float, ...]
+    ) -> tuple[float, float]:
+        """The channels' angle rates ``(θ_ch', φ')`` with the vehicle's tilt held inside
+        the limit, as the per-channel bounds hold one angle alone.
+
+        The limit is on the tilt ``T`` (``cos T = cos φ cos θ``: PX4's MPC_TILTMAX_AIR,
+        ArduPilot's ANGLE_MAX), which per-channel bounds alone let a diagonal pass: 41° at
+        a 30° limit. Its rate ``T' = ∇T·(θ_ch', φ')`` is held to
+        ``tilt_rate_gain·(limit − T)`` (at least ``−roll_pitch_rate``), the per-channel rule
+        along the tilt's own direction; the excess is taken off along ``∇T``, the least
+        change, so a turn of the tilt's direction at the limit stays free; what that
+        leaves stays within each channel's own bounds ``box`` (lo_x, hi_x, lo_y, hi_y),
+        which win. With one angle zero this is the per-channel bound itself."""
+        cos_r, cos_p = cos(roll), cos(pitch)
+        cos_t = cos_r * cos_p
+        sin_t = sqrt(1.0 - cos_t * cos_t) if -1.0 < cos_t < 1.0 else 0.0
+        if sin_t < 1e-9:
+            return u_x, u_y  # level, or upside down: no direction to limit along
+        g_x = cos_r * sin(longitudinal_angle(pitch)) / sin_t  # ∂T/∂θ_ch
+        g_y = sin(roll) * cos_p / sin_t  # ∂T/∂φ
+        t_dot = g_x * u_x + g_y * u_y
+        bound = self._tilt_gain * (self._tilt - acos(cos_t))
+        rate = self._rp_rate
+        bound = -rate if bound < -rate else bound
+        if t_dot <= bound:
+            return u_x, u_y
+        excess = (t_dot - bound) / (g_x * g_x + g_y * g_y)
+        lo_x, hi_x, lo_y, hi_y = box
+        u_x, u_y = u_x - excess * g_x, u_y - excess * g_y
+        u_x = hi_x if u_x > hi_x else (lo_x if u_x < lo_x else u_x)
+        u_y = hi_y if u_y > hi_y else (lo_y if u_y < lo_y else u_y)
+        # A channel held at its own bound leaves the rest of the cut to the other one.
+        if g_x * u_x + g_y * u_y > bound and g_x != 0.0:
+            u_x = (bound - g_y * u_y) / g_x
+            u_x = hi_x if u_x > hi_x else (lo_x if u_x < lo_x else u_x)
+        if g_x * u_x + g_y * u_y > bound and g_y != 0.0:
+            u_y = (bound - g_x * u_x) / g_y
+            u_y = hi_y if u_y > hi_y else (lo_y if u_y < lo_y else u_y)
+        return u_x, u_y
+
     def _angle_accel_bounds(self, angle: float, rate: float) -> tuple[float, float]:
         """Angular-acceleration bounds (channel units, rad/s²) that keep the channel angle
         inside the tilt limit at torque level: the rate toward the limit is held to
         ``tilt_rate_gain·(±limit − angle)``, by ``tilt_accel_gain`` times its excess,
         within ``±angular_accel_max``. Beyond the limit and still turning out, both
-        bounds pull back."""
+        bounds pull back. (Per channel: at torque level, the paper's own interface on the
+        mock, a diagonal can pass the tilt limit, which :meth:`_tilt_limited` prevents at
+        rate level.)"""
         limit, k_angle, k_rate, accel = self._tilt, self._tilt_gain, self._tilt_accel, self._accel
         upper = k_rate * (k_angle * (limit - angle) - rate)
         lower = k_rate * (k_angle * (-limit - angle) - rate)
@@ -309,10 +355,11 @@ class DecoupledController:
         climb: float,
     ) -> RateSetpoint:
         ch_x, ch_y, ch_yaw, ch_z = self._channel_order
-        lo, hi = self._angle_rate_bounds(longitudinal_angle(pitch))
-        u_x = ch_x.command(errors["x"], ff[0], lo, hi)
-        lo, hi = self._angle_rate_bounds(lateral_angle(roll))
-        u_y = ch_y.command(errors["y"], ff[1], lo, hi)
+        lo_x, hi_x = self._angle_rate_bounds(longitudinal_angle(pitch))
+        u_x = ch_x.command(errors["x"], ff[0], lo_x, hi_x)
+        lo_y, hi_y = self._angle_rate_bounds(lateral_angle(roll))
+        u_y = ch_y.command(errors["y"], ff[1], lo_y, hi_y)
+        u_x, u_y = self._tilt_limited(u_x, u_y, roll, pitch, (lo_x, hi_x, lo_y, hi_y))
         yr = self._yaw_rate
         u_yaw = ch_yaw.command(errors["yaw"], ff[2], -yr, yr)
         hover, t_min, t_max = self._hover, self._thrust_min, self._thrust_max

@@ -1,0 +1,62 @@
+"""The config's tilt limit bounds the vehicle's tilt, not each angle alone, in flight.
+
+PX4's MPC_TILTMAX_AIR and ArduPilot's ANGLE_MAX limit the tilt ``T``, ``cos T = cos φ
+cos θ``; limits on roll and on pitch each let a diagonal reach 41° at 30°. A raw step to
+a far diagonal target asks both channels for all they have at once.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from lockstep_harness import X650, _Quiet, mission_plan
+from mavdq.config import load_controller_config
+from mavdq.service.runner import LinkChoice, fly
+from short_missions import write_mission
+
+DIAGONAL_STEP = {
+    "name": "diagonal_step",
+    "description": "a raw step 5 m north and 5 m east at 1.5 m",
+    "config": str(X650),
+    "takeoff": {"height_m": 1.5, "duration_s": 3.0, "settle_s": 1.0},
+    "phases": [
+        {"name": "hold", "kind": "hover", "at": {"north": 0.0, "east": 0.0, "height": 1.5},
+         "duration_s": 3.0, "settle_s": 1.0},
+        {"name": "step", "kind": "step", "to": {"north": 5.0, "east": 5.0, "height": 1.5},
+         "shape": "raw", "shape_s": 1.0, "duration_s": 5.0, "settle_s": 4.0},
+    ],
+    "criteria": {"steady_max_abs": {"x": 5.0, "y": 5.0, "z": 1.0, "yaw_deg": 10.0}},
+}  # fmt: skip
+
+
+def _tilts_deg(flight_csv: Path) -> list[float]:
+    tilts = []
+    with flight_csv.open() as f:
+        for row in csv.DictReader(f):
+            try:
+                roll, pitch = float(row["roll"]), float(row["pitch"])
+            except ValueError:  # a row before the first ATTITUDE
+                continue
+            if math.isfinite(roll) and math.isfinite(pitch):
+                tilts.append(math.degrees(math.acos(math.cos(roll) * math.cos(pitch))))
+    return tilts
+
+
+@pytest.mark.parametrize("controller", ["paper", "extended"])
+def test_a_diagonal_raw_step_keeps_the_vehicles_tilt_within_the_limit(
+    tmp_path: Path, controller: str
+) -> None:
+    """Flown at the limit (within 2° of it), the tilt overshoots it by no more than the
+    rate loop's lag allows a single angle (per-angle limits gave 40.6° at 30°)."""
+    limit = load_controller_config(X650).limits.tilt_deg
+    mission = write_mission(tmp_path, DIAGONAL_STEP)
+    plan = replace(mission_plan(mission, tmp_path / "log", X650), controller=controller)
+    fly(plan, LinkChoice(url=None), _Quiet())
+    flight_csv = tmp_path / "log" / "flight.csv"
+    tilt = max(_tilts_deg(flight_csv))
+    assert limit - 2.0 < tilt < limit + 1.5, tilt
