@@ -72,6 +72,10 @@ def test_controller_contract(name: str, config_name: str, request) -> None:
         assert level.body_rates[0] < 0.0 < level.body_rates[1] and level.thrust > 0.0
     else:
         assert level.thrust_n > 0.0
+    for unknown in (math.nan, math.inf):  # no usable attitude: level, never a NaN or a full rate
+        blind = controller.level_setpoint(unknown, 0.0)
+        if isinstance(blind, RateSetpoint):
+            assert blind.body_rates == (0.0, 0.0, 0.0) and blind.thrust > 0.0, blind
 
 
 @pytest.mark.parametrize("name", sorted(CONTROLLERS))

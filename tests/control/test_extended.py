@@ -4,6 +4,7 @@ mock, measured against the truth."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -206,3 +207,21 @@ def test_extended_refuses_the_torque_level_table1_config_without_its_section() -
     assert config.extended is None
     with pytest.raises(UserError):
         ExtendedController(config)
+
+
+def test_a_refused_non_finite_state_leaves_extended_flying(x650) -> None:
+    """A NaN position is refused by reset() and update() alike, before any state of the
+    translational compensator takes it: the next finite tick flies, and the logged
+    status stays finite (a NaN kept there would refuse every tick after it)."""
+    controller = ExtendedController(x650)
+    good = VehicleState((0.2, -0.1, -1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    bad = VehicleState((math.nan, -0.1, -1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    reference = Reference((0.0, 0.0, -1.0))
+    with pytest.raises(ValueError):
+        controller.reset(bad, reference)
+    setpoint = controller.update(good, reference)
+    assert all(math.isfinite(v) for v in (*setpoint.body_rates, setpoint.thrust))  # type: ignore[union-attr]
+    with pytest.raises(ValueError):
+        controller.update(bad, reference)
+    assert all(math.isfinite(v) for v in controller.status().extra)
+    controller.update(good, reference)

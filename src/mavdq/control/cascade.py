@@ -428,7 +428,10 @@ class CascadeController:
     def level_setpoint(self, roll: float, pitch: float) -> Setpoint:
         """The attitude P towards level, tilt only (no yaw rate), within the rate limits, at
         the config's hover thrust: what PX4's attitude controller does with a level
-        setpoint and no yaw demand."""
+        setpoint and no yaw demand. A non-finite angle counts as level: NaN passes every
+        clamp."""
+        if not (isfinite(roll) and isfinite(pitch)):
+            roll = pitch = 0.0
         q = quat_from_euler(roll, pitch, 0.0)
         p, q_rate, _ = attitude_rates(q, (1.0, 0.0, 0.0, 0.0), self._att_p, 0.0)
         lim = self._rp_rate

@@ -183,10 +183,10 @@ class ExtendedController(DecoupledController):
         5° slope); in the air (resume) the compensator learns the wind again within
         ~1/f_o."""
         position, _ = self._horizontal(state)
-        self.outer.reset(position, (0.0, 0.0))
         self._shift = (0.0, 0.0, 0.0, 0.0)
         self._a_r = (0.0, 0.0)
-        super().reset(state, reference)
+        super().reset(state, reference)  # first: a non-finite state is refused, not kept
+        self.outer.reset(position, (0.0, 0.0))
 
     def set_frozen(self, frozen: bool) -> None:
         super().set_frozen(frozen)
@@ -225,6 +225,7 @@ class ExtendedController(DecoupledController):
         # d/dt of the rotation into the heading frame: the frame turns at ψ'
         fwd_dot = c * a_n_dot + s * a_e_dot + yaw_rate * right
         right_dot = c * a_e_dot - s * a_n_dot - yaw_rate * fwd
+        before = self._a_r, self._shift
         self._a_r = (a_n, a_e)
         self._shift = (
             fwd / self._b1x,
@@ -232,6 +233,10 @@ class ExtendedController(DecoupledController):
             right / self._b1y,
             right_dot / self._b1y,
         )
-        setpoint = super().update(state, reference)
+        try:
+            setpoint = super().update(state, reference)
+        except ValueError:  # refused: the status stays the last tick's
+            self._a_r, self._shift = before
+            raise
         self.outer.advance(position, accel)
         return setpoint
