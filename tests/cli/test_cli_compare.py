@@ -5,6 +5,11 @@ line and exit 2 before anything flies."""
 from __future__ import annotations
 
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -66,6 +71,75 @@ def test_compare_refuses_bad_input_in_one_line_before_flying(
     err = capsys.readouterr().err.strip()
     assert err.startswith("mavdq: error: ") and message in err and "\n" not in err
     assert not (tmp_path / "out").exists()
+
+
+def test_an_out_folder_that_holds_a_campaign_or_cannot_be_made_is_refused_before_flying(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A rerun into the same --out (or one stopped at once) would overwrite a whole
+    campaign with its own few rows; a folder that cannot be made would be found only
+    after every flight had flown, and lose them all."""
+    mission = write_short_hover(tmp_path)
+    _stopped_campaign(tmp_path / "kept")
+    before = (tmp_path / "kept" / files.CSV_NAME).read_bytes()
+    assert main(["compare", str(mission), "--out", str(tmp_path / "kept")]) == 2
+    err = capsys.readouterr().err
+    assert "holds a campaign already (campaign.csv)" in err and "\n" not in err.strip()
+    assert (tmp_path / "kept" / files.CSV_NAME).read_bytes() == before
+    (tmp_path / "a-file").write_text("")
+    assert main(["compare", str(mission), "--out", str(tmp_path / "a-file" / "x")]) == 2
+    assert "cannot make the folder" in capsys.readouterr().err
+
+
+def _session_members(session: int) -> list[int]:
+    """The processes still in ``session`` (the workers leave the process group, not it)."""
+    members = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:  # gone meanwhile
+            continue
+        if int(fields[3]) == session:  # after ") state ppid pgrp session"
+            members.append(int(stat.parent.name))
+    return members
+
+
+@pytest.mark.realtime  # mavdq compare as a subprocess, stopped by signals
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+@pytest.mark.parametrize("signals", [(signal.SIGTERM,), (signal.SIGTERM, signal.SIGINT)])
+def test_a_signalled_campaign_keeps_what_it_flew_and_leaves_no_process(
+    tmp_path: Path, signals: tuple[signal.Signals, ...]
+) -> None:
+    """SIGTERM (timeout, a batch scheduler) stops a campaign as Ctrl-C does: exit 130,
+    the finished flights kept. A second signal ends it at once instead of waiting on the
+    flights in progress (it used to hang). Either way no worker outlives it."""
+    mission = write_short_hover(tmp_path)
+    out = tmp_path / "campaign"
+    compare = subprocess.Popen(
+        [sys.executable, "-m", "mavdq", "compare", str(mission), "--controllers", "paper",
+         "--scenarios", "calm", "--seeds", "40", "--workers", "2", "--logs", "--quiet",
+         "--out", str(out)],
+        start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 60.0
+        while not list(out.glob("flights/*/report.json")) and compare.poll() is None:
+            assert time.monotonic() < deadline, "no flight finished within 60 s"
+            time.sleep(0.05)
+        for number in signals:
+            compare.send_signal(number)
+            time.sleep(0.02)
+        _, err = compare.communicate(timeout=60.0)
+    finally:
+        if compare.poll() is None:
+            os.killpg(compare.pid, signal.SIGKILL)
+    assert compare.returncode == 130, err
+    document = json.loads((out / files.JSON_NAME).read_text())
+    assert document["run"]["complete"] is False and 1 <= len(document["rows"]) < 40, err
+    deadline = time.monotonic() + 10.0
+    while _session_members(compare.pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert _session_members(compare.pid) == []
 
 
 def test_compare_names_every_registered_controller_and_from_refuses_flying_options(

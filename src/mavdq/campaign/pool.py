@@ -6,8 +6,9 @@ whatever finished first, so the files of a campaign do not depend on where it ra
 **Local** (the default): a ``ProcessPoolExecutor`` of ``--workers`` processes. They are
 forked from a fork server that has imported mavdq once (no start-up per flight, nor per
 worker), and each gets the plan once, in its initializer. Workers leave the terminal's
-process group: Ctrl-C stops the campaign, and the flights in progress finish first
-rather than landing half-way as ``mavdq fly`` would.
+process group: Ctrl-C (or SIGTERM, SIGHUP) stops the campaign, and the flights in
+progress finish first rather than landing half-way as ``mavdq fly`` would; a second one
+ends it at once.
 
 **Cluster** (``--cluster tcp://HOST:8786``): an existing ``dask.distributed`` scheduler.
 The plan is scattered to every worker once, then one task per flight. The workers need
@@ -17,8 +18,12 @@ is imported only here: ``pip install 'mavdq[cluster]'``.
 
 from __future__ import annotations
 
+import contextlib
 import os
-from collections.abc import Callable, Iterable, Sequence
+import signal
+import threading
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from types import FrameType
 from typing import TYPE_CHECKING, Any
 
 from mavdq.campaign.plan import CampaignPlan, FlightSpec
@@ -26,7 +31,7 @@ from mavdq.campaign.run import Row, fly_in_worker, fly_one, init_worker
 from mavdq.errors import UserError
 
 if TYPE_CHECKING:
-    from concurrent.futures import Future
+    from concurrent.futures import Future, ProcessPoolExecutor
 
 OnRow = Callable[[int, Row], None]
 """told of each row as it arrives: its index in the plan's flights, and the row"""
@@ -63,16 +68,19 @@ def run_local(
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(list(PRELOAD))
     rows: list[Row | None] = [None] * len(specs)
-    with ProcessPoolExecutor(
-        max_workers=max(1, min(workers, len(specs))),
-        mp_context=context,
-        initializer=init_worker,
-        initargs=(plan, log_root),
-    ) as pool:
-        futures: dict[Future[Row], int] = {
-            pool.submit(fly_in_worker, spec): i for i, spec in enumerate(specs)
-        }
+    with (
+        ProcessPoolExecutor(
+            max_workers=max(1, min(workers, len(specs))),
+            mp_context=context,
+            initializer=init_worker,
+            initargs=(plan, log_root),
+        ) as pool,
+        _stopped_by_signals(pool),
+    ):
+        futures: dict[Future[Row], int] = {}
         try:
+            for i, spec in enumerate(specs):
+                futures[pool.submit(fly_in_worker, spec)] = i
             for future in as_completed(futures):
                 _arrived(rows, futures[future], future.result(), on_row)
         except BaseException:
@@ -84,6 +92,40 @@ def run_local(
             )
             raise
     return _complete(rows)
+
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+@contextlib.contextmanager
+def _stopped_by_signals(pool: ProcessPoolExecutor) -> Iterator[None]:
+    """Ctrl-C, SIGTERM (``timeout``, a batch scheduler, CI's cancel) or SIGHUP stop the
+    campaign: the first raises KeyboardInterrupt, and the flights in progress fly to their
+    end to be kept; another kills the workers, and the campaign ends at once with the
+    rows it has. (The workers are out of the terminal's process group, so nothing else
+    stops them.) Only the main thread can take signals: elsewhere nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    stops = 0
+
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        nonlocal stops
+        stops += 1
+        if stops == 1:
+            raise KeyboardInterrupt
+        # No public way before Python 3.14 (ProcessPoolExecutor.kill_workers).
+        processes: dict[int, Any] = getattr(pool, "_processes", None) or {}
+        for process in list(processes.values()):
+            with contextlib.suppress(OSError):
+                process.kill()
+
+    previous = {number: signal.signal(number, on_signal) for number in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
 
 
 def run_cluster(

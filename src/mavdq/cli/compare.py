@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import sys
 from datetime import UTC, datetime
 from pathlib import Path
@@ -198,14 +199,32 @@ def _check_options(args: argparse.Namespace) -> None:
         raise UserError("--workers is for the local pool; a --cluster has its own workers")
 
 
-def _out_dir(args: argparse.Namespace) -> Path:
+def _out_dir(args: argparse.Namespace) -> tuple[Path, bool]:
+    """The campaign's folder, made and known writable before anything flies, and whether
+    it was made here; never one that holds a campaign already (its files would be
+    overwritten, by a stopped run's few rows too)."""
+    from mavdq.campaign import files
+
     if args.out is not None:
         out: Path = args.out
         if out.exists() and not out.is_dir():
             raise UserError(f"--out {out}: is a file; expected a folder")
-        return out
-    stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
-    return Path("campaigns") / f"{stamp}-compare"
+    else:
+        stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
+        out = Path("campaigns") / f"{stamp}-compare"
+    if files.is_campaign(out):
+        raise UserError(
+            f"--out {out}: holds a campaign already ({files.CSV_NAME}); "
+            "give another folder, or remove that one first"
+        )
+    made = not out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--out {out}: cannot make the folder: {exc.strerror}") from None
+    if not os.access(out, os.W_OK):
+        raise UserError(f"--out {out}: cannot write there")
+    return out, made
 
 
 def fly_campaign(args: argparse.Namespace, plan: CampaignPlan, out: Path) -> Campaign:
@@ -323,8 +342,14 @@ def run(args: argparse.Namespace) -> int:
             print(f"mavdq: compare: {args.from_dir}: {missing}", file=sys.stderr)
         return 1 if any(row["error"] for row in campaign.rows) else 0
     plan = build_plan(args)
-    out = _out_dir(args)
-    campaign = fly_campaign(args, plan, out)
+    out, made = _out_dir(args)
+    try:
+        campaign = fly_campaign(args, plan, out)
+    except BaseException:
+        if made:
+            with contextlib.suppress(OSError):
+                out.rmdir()  # only if empty: stopped before a flight was kept
+        raise
     try:
         csv_path, json_path = files.write(out, campaign)
     except OSError as exc:
