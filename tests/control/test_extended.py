@@ -183,10 +183,13 @@ def test_the_paper_compensator_removes_the_height_offset_mass_error_leaves(
 
 
 @pytest.mark.slow
-def test_extended_is_no_worse_than_paper_on_a_calm_or_default_day(tmp_path: Path) -> None:
-    """Calm: the same (nothing to reject). Default (sensor noise, telemetry gaps): the hover
-    costs a tenth of a millimetre of RMS at most (position noise below f_o, where F_o·G_t⁻¹
-    differentiates the position twice: docs/extended.md), and a step is flown better."""
+def test_extended_costs_paper_at_most_a_fifth_of_a_millimetre_on_a_calm_or_default_day(
+    tmp_path: Path,
+) -> None:
+    """Calm: the same (nothing to reject). Default (sensor noise, telemetry gaps): at most
+    0.2 mm more RMS on any axis (seed 0's hover: y +0.13 mm, +18 %; over 20 seeds x is
+    +11 %, which misses "within 10 %": position noise below f_o, where F_o·G_t⁻¹
+    differentiates the position twice, docs/extended.md), and a step is flown better."""
     step_x = REPO / "missions" / "step_x.yaml"
     for scenario in ("calm", "default"):
         for mission in (HOVER, step_x):
@@ -197,7 +200,7 @@ def test_extended_is_no_worse_than_paper_on_a_calm_or_default_day(tmp_path: Path
             }  # fmt: skip
             for axis in ("x", "y", "z"):
                 paper, extended = flown["paper"][axis]["rms"], flown["extended"][axis]["rms"]
-                assert extended <= 1.1 * paper + 2e-4, (scenario, mission.stem, axis)
+                assert extended <= paper + 2e-4, (scenario, mission.stem, axis)
             if mission == step_x:
                 assert flown["extended"]["x"]["rms"] < flown["paper"]["x"]["rms"]
 
