@@ -51,6 +51,9 @@ def test_controller_contract(name: str, config_name: str, request) -> None:
     controller.set_frozen(True)
     controller.update(STATE, REF)
     controller.set_frozen(False)
+    controller.resume(STATE, REF)  # in the air again: starts without a transient too
+    resumed = controller.update(STATE, REF)
+    assert isinstance(resumed, kind)
     status = controller.status()
     assert isinstance(status, ControllerStatus)
     assert status_is_complete(status, controller.log_columns) == []

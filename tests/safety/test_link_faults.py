@@ -30,6 +30,7 @@ from link_harness import (
     airborne,
     check_logs,
     command_long,
+    csv_rows,
     flight_dir,
     from_mavdq,
     read_report,
@@ -462,6 +463,8 @@ def _fly_lockstep(
     hover_s: float = 8.0,
     height_m: float = 0.6,
     set_params: bool = True,
+    controller: str = "paper",
+    scenario: str = "default",
 ) -> tuple[dict, ScriptedLink, list]:
     mission_path = write_hover(tmp_path, hover_s=hover_s, height_m=height_m)
     mission = load_mission(mission_path)
@@ -475,6 +478,7 @@ def _fly_lockstep(
         builtin_mock=True,
         set_params=set_params,
         resume=resume,
+        controller=controller,
     )
     links: list[ScriptedLink] = []
 
@@ -482,7 +486,8 @@ def _fly_lockstep(
         links.append(ScriptedLink(inner, script))
         return links[-1]
 
-    outcome = fly(plan, LinkChoice(url=None, mock_autopilot=autopilot, mock_link=wrap), _Quiet())
+    link = LinkChoice(url=None, mock_autopilot=autopilot, mock_scenario=scenario, mock_link=wrap)
+    outcome = fly(plan, link, _Quiet())
     _, messages = check_logs(outcome.log_dir, outcome.report)
     return outcome.report, links[0], messages
 
@@ -537,6 +542,36 @@ def test_resume_re_enters_offboard_when_the_link_returns(tmp_path: Path) -> None
     assert "mission not completed" not in report["criteria_missed"]
     assert report["passed"] is False  # a failsafe fired: the flight counts as failed
     assert not link.monitor.armed  # it landed and disarmed at the end
+
+
+@pytest.mark.parametrize(
+    ("controller", "scenario", "axis", "most"),
+    [
+        ("paper", "mass_error", "z", 0.27),  # 0.18 m·s; 0.39 when its u_R started at zero
+        pytest.param("cascade", "mass_error", "z", 0.6, marks=pytest.mark.slow),  # 0.30; 1.13
+        pytest.param("extended", "wind", "x", 0.6, marks=pytest.mark.slow),  # 0.45; 0.79
+    ],
+)
+def test_a_resumed_flight_keeps_what_its_controller_had_learned(
+    tmp_path: Path, controller: str, scenario: str, axis: str, most: float
+) -> None:
+    """Offboard re-entered in the air after a 4 s outage: the weight (mass_error) and the
+    wind are still there, so each controller resumes with the disturbance it had learned
+    (the compensators' u_R, extended's a_R, the cascade's velocity integrators, which PX4
+    keeps in the air) instead of from zero, which dropped the heavy vehicle or let the
+    wind blow it off again. The measure: the true error integrated over the 4 s after
+    the resume, m·s."""
+    report, _, _ = _fly_lockstep(
+        tmp_path, [(6.0, _cut(4.0))], resume=True, controller=controller,
+        scenario=scenario, hover_s=12.0, height_m=1.0,
+    )  # fmt: skip
+    assert report["link_watch"]["resumes"] == 1, report["failsafes"]
+    rows = csv_rows(tmp_path / "log")
+    back = [r for r in rows if float(r["mission_t"]) > 6.5 and r["stale"] == "0"]
+    resumed = float(back[0]["mission_t"])
+    window = [r for r in back if float(r["mission_t"]) <= resumed + 4.0]
+    error = sum(abs(float(r[f"true_{axis}"]) - float(r[f"ref_{axis}"])) for r in window) * 0.01
+    assert error < most, (controller, scenario, axis, error)
 
 
 def test_resume_refuses_when_someone_else_changed_the_mode(tmp_path: Path) -> None:

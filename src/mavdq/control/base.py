@@ -76,6 +76,12 @@ class Controller(Protocol):
         """Start from the current state without a transient (called when flying begins)."""
         ...
 
+    def resume(self, state: VehicleState, reference: Reference) -> None:
+        """Start again in the air from the current state without a transient, keeping what
+        was learned of the disturbances (called when offboard is re-entered after the loop
+        stopped, a link loss): the wind and the weight are still there."""
+        ...
+
     def update(self, state: VehicleState, reference: Reference) -> Setpoint:
         """One tick. ValueError, before any internal state moves, on a non-finite input."""
         ...

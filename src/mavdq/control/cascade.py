@@ -406,6 +406,13 @@ class CascadeController:
         self._derivative.restart()
         self._status = _ZERO_STATUS
 
+    def resume(self, state: VehicleState, reference: Reference) -> None:
+        """As :meth:`reset`, keeping the velocity integrators: PX4 clears them only on the
+        ground (MulticopterPositionControl.cpp: ``not_taken_off || flying_but_ground_contact``
+        → ``resetIntegral``), and in the air they hold the wind and the weight."""
+        self._derivative.restart()
+        self._status = _ZERO_STATUS
+
     def set_frozen(self, frozen: bool) -> None:
         """Hold the velocity integrators (stale telemetry, on the ground). The velocity
         derivative is a measurement, not a state that winds up: it restarts instead, since

@@ -82,7 +82,14 @@ class ChannelController:
         w = np.array([e1, u])
         z = np.linalg.solve(np.eye(n) - self._ad_matrix, self._bd_matrix @ w)
         self._z = tuple(float(v) for v in z)
-        self._last = (u, 0.0, 0.0, 0.0, False)
+        # At that steady state the compensator holds u_R = u: the input it reads as the
+        # disturbance's cancellation (with e_1 constant, u + Δ = 0).
+        self._last = (u, 0.0, u if self.compensate else 0.0, 0.0, False)
+
+    def resume(self, e1: float) -> None:
+        """:meth:`reset` for constant ``e_1`` at the steady state that keeps the last
+        ``u_R``: what the compensator had learned of the disturbance."""
+        self.reset(e1, self._last[2])
 
     @property
     def unsaturated_robust(self) -> float | None:

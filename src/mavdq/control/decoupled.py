@@ -116,6 +116,16 @@ class DecoupledController:
             self.channels[ch].reset(e1=errors[ch][0], u=0.0)
         self._errors = errors
 
+    def resume(self, state: VehicleState, reference: Reference) -> None:
+        """As :meth:`reset`, each compensator at the steady state that keeps the ``u_R`` it
+        had reached: started at ``u = 0`` in the air it would drop the disturbance it had
+        learned (a 20 % heavy vehicle's thrust, a CG offset's torque) and the vehicle with
+        it, until it learned it again."""
+        errors = self._error_states(state, reference)
+        for ch in CHANNELS:
+            self.channels[ch].resume(e1=errors[ch][0])
+        self._errors = errors
+
     def set_frozen(self, frozen: bool) -> None:
         """Hold every compensator state (stale telemetry: integrating it would wind up)."""
         for channel in self.channels.values():

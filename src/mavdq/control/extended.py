@@ -88,6 +88,7 @@ class TranslationalCompensator:
         self._gain = float(real.C[0, -1])  # a_R = g (z_2 − ξ), g = f_o²
         self._x: list[tuple[float, ...]] = [(0.0, 0.0), (0.0, 0.0)]
         """``x = z − Γ2 w`` per NED axis"""
+        self._a0 = model.a[0]
         self.frozen = False
 
     def _z(self, axis: int, position: float, accel: float) -> tuple[float, float]:
@@ -106,6 +107,12 @@ class TranslationalCompensator:
             z = np.linalg.solve(-A, B @ w)  # z' = A z + B w = 0
             x = z - self._gamma2 @ w
             self._x[axis] = (float(x[0]), float(x[1]))
+
+    def resume(self, position: tuple[float, float], a_r: tuple[float, float]) -> None:
+        """Steady state at ``position`` that keeps ``a_R``: the applied acceleration
+        ``a = a_R + G_t⁻¹(0) ξ = a_R − a0 ξ`` (:meth:`reset`)."""
+        a0 = self._a0
+        self.reset(position, (a_r[0] - a0 * position[0], a_r[1] - a0 * position[1]))
 
     def output(
         self, position: tuple[float, float], velocity: tuple[float, float],
@@ -180,13 +187,20 @@ class ExtendedController(DecoupledController):
         """Start at ``a_R = 0``: the steady state for the current position and *no* applied
         acceleration. Taken from the measured attitude, a vehicle started on a slope would
         lift off holding the ground's tilt as a disturbance estimate (0.3 m of drift on a
-        5° slope); in the air (resume) the compensator learns the wind again within
-        ~1/f_o."""
+        5° slope). In the air again, :meth:`resume` keeps the wind it had learned."""
         position, _ = self._horizontal(state)
         self._shift = (0.0, 0.0, 0.0, 0.0)
         self._a_r = (0.0, 0.0)
         super().reset(state, reference)  # first: a non-finite state is refused, not kept
         self.outer.reset(position, (0.0, 0.0))
+
+    def resume(self, state: VehicleState, reference: Reference) -> None:
+        """As :meth:`reset`, keeping ``a_R``: in the air the wind it had learned still blows
+        (at ``a_R = 0`` the vehicle would be blown off by it until learned again)."""
+        position, _ = self._horizontal(state)
+        super().resume(state, reference)  # first: a non-finite state is refused, not kept
+        self.outer.resume(position, self._a_r)
+        self._shift = (0.0, 0.0, 0.0, 0.0)
 
     def set_frozen(self, frozen: bool) -> None:
         super().set_frozen(frozen)

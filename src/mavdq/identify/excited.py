@@ -76,6 +76,9 @@ class ExcitedController:
     def reset(self, state: VehicleState, reference: Reference) -> None:
         self.inner.reset(state, reference)
 
+    def resume(self, state: VehicleState, reference: Reference) -> None:
+        self.inner.resume(state, reference)
+
     def set_frozen(self, frozen: bool) -> None:
         self.inner.set_frozen(frozen)
 

@@ -249,9 +249,10 @@ class ControlLoop:
 
     def resume(self) -> None:
         """After a link loss (the loop stopped): fly the same reference again from the
-        current state, compensators at steady state, while offboard is re-entered."""
+        current state, the controller resumed (no transient, what it had learned of the
+        disturbances kept), while offboard is re-entered."""
         assert self.reference is not None, "resume() before fly()"
-        self.controller.reset(self.state.vehicle_state(), self.reference(self.mission_time())[1])
+        self.controller.resume(self.state.vehicle_state(), self.reference(self.mission_time())[1])
         self._mode = LoopMode.RESUMING
         self.start()
 
