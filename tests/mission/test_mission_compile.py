@@ -1,10 +1,13 @@
-"""A mission's phases compiled into the reference timeline: the yaw a phase names."""
+"""A mission's phases compiled into the reference timeline: the yaw a phase names; and
+its name, which names log folders."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
+import yaml
 
 from mavdq.mission import compile_mission
 from mavdq.mission.schema import Mission
@@ -63,3 +66,18 @@ def test_a_circle_too_short_for_both_ramps_is_one_line_naming_the_phase() -> Non
               "duration_s": 5.0, "settle_s": 1.0}  # fmt: skip
     with pytest.raises(ConfigError, match=r"phase loop: duration_s 5 is shorter than twice"):
         compile_mission(_mission(circle))
+
+
+@pytest.mark.parametrize("name", ["../../escaped", "a/b", "a\\b", "..", ""])
+def test_a_mission_name_that_is_a_path_is_refused_in_one_line(tmp_path: Path, name: str) -> None:
+    """``mavdq fly`` and ``mavdq compare --logs`` name log folders after the mission: a
+    name with a path in it wrote outside them."""
+    from mavdq.errors import ConfigError
+    from mavdq.mission import load_mission
+
+    document = _mission(_hover(0.0)).model_dump(mode="json")
+    path = tmp_path / "m.yaml"
+    path.write_text(yaml.safe_dump({**document, "name": name}))
+    with pytest.raises(ConfigError, match="name") as refused:
+        load_mission(path)
+    assert "\n" not in str(refused.value)

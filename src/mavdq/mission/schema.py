@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from mavdq.config.schema import Geofence
 from mavdq.config.strict import NonNegativeFloat, PositiveFloat, StrictModel
@@ -111,7 +111,7 @@ class Criteria(StrictModel):
 
 
 class Mission(StrictModel):
-    name: str
+    name: str = Field(description="names the flight's log folder and a campaign's tables")
     description: str = ""
     config: str = Field(description="controller config, relative to the mission file")
     takeoff: Takeoff
@@ -120,3 +120,14 @@ class Mission(StrictModel):
     geofence: Geofence | None = Field(
         default=None, description="replaces the config's geofence for this mission"
     )
+
+    @field_validator("name")
+    @classmethod
+    def _a_folder_name(cls, name: str) -> str:
+        """Log folders are named after the mission (``flights/<time>-<name>``, a
+        campaign's ``flights/<name>-...``): a name that is a path would write elsewhere."""
+        if not name or name in (".", "..") or any(c in name for c in "/\\\0"):
+            raise ValueError(
+                "expected a plain name, no '/' or '\\', not '.' or '..' (it names log folders)"
+            )
+        return name
