@@ -121,6 +121,61 @@ def test_report_refuses_a_folder_that_is_neither(
     assert main(["report", str(tmp_path / "nope")]) == 2
 
 
+def _drop_column(path: Path, name: str) -> None:
+    lines = path.read_text().splitlines()
+    at = lines[0].split(",").index(name)
+    path.write_text("\n".join(",".join(c for k, c in enumerate(line.split(",")) if k != at)
+                              for line in lines) + "\n")  # fmt: skip
+
+
+def _damaged_flight(folder: Path, damage: str) -> None:
+    report = folder / "report.json"
+    if damage == "report a list":
+        report.write_text("[]")
+    elif damage == "window without kind":
+        report.write_text(report.read_text().replace('"kind"', '"sort"'))
+    elif damage == "log without u_x":
+        _drop_column(folder / "flight.csv", "u_x")
+    elif damage == "log without ref_x":
+        _drop_column(folder / "flight.csv", "ref_x")
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        ("report a list", "not a report mavdq wrote (not a JSON object)"),
+        ("window without kind", "each window needs name, kind, start_s"),
+        ("log without u_x", "not a mavdq flight log (no u_x column)"),
+        ("log without ref_x", "not a mavdq flight log (no ref_x column)"),
+    ],
+)
+def test_a_damaged_flight_folder_is_one_line_not_a_traceback(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], damage: str, message: str
+) -> None:
+    folder = _flight_folder(tmp_path, write_short_hover(tmp_path))
+    _damaged_flight(folder, damage)
+    assert main(["report", str(folder)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and "\n" not in err, err
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("controller,scenario,seed,error\npaper,calm,0,\n", "a row without mission"),
+        ("mission,controller,scenario,seed,error\n", "a campaign without a single flight"),
+    ],
+)
+def test_a_damaged_campaign_is_one_line_for_report_and_compare(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], content: str, message: str
+) -> None:
+    (tmp_path / files.CSV_NAME).write_text(content)
+    for command in (["report", str(tmp_path)], ["compare", "--from", str(tmp_path)]):
+        assert main(command) == 2
+        err = capsys.readouterr().err.strip()
+        assert message in err and "\n" not in err, (command, err)
+
+
 def test_the_inputs_axes_name_what_each_level_logs() -> None:
     """Rate level: rad/s and thrust above hover. Torque level: the paper's u of Eqs. 1-2,
     which is not a torque (the torque is I·b₂·u, the lift m(g + b_z u_z)/tilt)."""

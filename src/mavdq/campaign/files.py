@@ -94,12 +94,17 @@ def read(folder: Path) -> Campaign:
     """The campaign in ``folder``; a UserError (exit 2) when there is none or it is not one."""
     json_path, csv_path = folder / JSON_NAME, folder / CSV_NAME
     try:
+        campaign = None
         if json_path.is_file():
-            return _read_json(json_path)
-        if csv_path.is_file():
-            return Campaign(_read_csv(csv_path))
+            campaign = _read_json(json_path)
+        elif csv_path.is_file():
+            campaign = Campaign(_read_csv(csv_path))
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise UserError(f"{folder}: not a campaign mavdq can read ({exc})") from None
+    if campaign is not None:
+        if not campaign.rows:
+            raise UserError(f"{folder}: a campaign without a single flight")
+        return campaign
     raise UserError(f"{folder}: no {JSON_NAME} or {CSV_NAME} (written by mavdq compare --out)")
 
 
@@ -117,8 +122,15 @@ def _read_csv(path: Path) -> list[Row]:
                         if name in COLUMNS}) for raw in csv.DictReader(source)]  # fmt: skip
 
 
+IDENTITY = ("mission", "controller", "scenario", "seed", "error")
+"""what every row must have: which flight it is, and whether it flew"""
+
+
 def _known(raw: dict[str, Any]) -> Row:
     """The columns this mavdq knows, typed (a later version's extra columns are left out)."""
+    missing = [name for name in IDENTITY if name not in raw]
+    if missing:
+        raise ValueError(f"a row without {', '.join(missing)}")
     return {name: _typed(name, raw[name]) for name in COLUMNS if name in raw}
 
 

@@ -92,6 +92,15 @@ def is_flight(folder: Path) -> bool:
     return (folder / CSV_NAME).is_file()
 
 
+DRAWN = (
+    *(f"{kind}{axis}" for kind in ("", "ref_") for axis in ("x", "y", "z")),
+    "roll", "pitch", "yaw", "ref_yaw",
+    *(f"{kind}_{channel}" for kind in ("u", "uN", "uR") for channel in ("x", "y", "yaw", "z")),
+)  # fmt: skip
+"""the flight log's columns the figures draw (``true_*`` where the log has them)"""
+WINDOW_KEYS = ("name", "kind", "start_s", "steady_from_s", "end_s")
+
+
 def read_flight(folder: Path) -> FlightLog:
     """``flight.csv`` (rows from the mission's start on) and ``report.json`` if there."""
     path = folder / CSV_NAME
@@ -104,6 +113,9 @@ def read_flight(folder: Path) -> FlightLog:
         raise UserError(f"{path}: cannot read the flight log ({exc})") from None
     if "phase" not in header or "mission_t" not in header:
         raise UserError(f"{path}: not a mavdq flight log (no phase or mission_t column)")
+    missing = [name for name in DRAWN if name not in header]
+    if missing:
+        raise UserError(f"{path}: not a mavdq flight log (no {', '.join(missing)} column)")
     phase_at = header.index("phase")
     flying = [row for row in rows if row[phase_at] not in NOT_FLYING]
     if not flying:
@@ -119,7 +131,23 @@ def read_flight(folder: Path) -> FlightLog:
             report = json.loads(report_path.read_text("utf-8"))
         except (OSError, ValueError) as exc:
             raise UserError(f"{report_path}: cannot read the report ({exc})") from None
+        _check_report(report_path, report)
     return FlightLog(folder, columns, [row[phase_at] for row in flying], report)
+
+
+def _check_report(path: Path, report: Any) -> None:
+    """What the figures read of ``report.json``: an object, its windows complete."""
+    if not isinstance(report, dict):
+        raise UserError(f"{path}: not a report mavdq wrote (not a JSON object)")
+    windows = report.get("windows")
+    if windows is None:
+        return
+    if not isinstance(windows, list) or not all(
+        isinstance(w, dict) and all(key in w for key in WINDOW_KEYS) for w in windows
+    ):
+        raise UserError(
+            f"{path}: not a report mavdq wrote (each window needs {', '.join(WINDOW_KEYS)})"
+        )
 
 
 def _number(text: str) -> float:
