@@ -112,6 +112,44 @@ def test_report_draws_a_campaign_as_box_plots_per_mission(tmp_path: Path) -> Non
     assert all(math.isfinite(float(r["axes_true.x.rms"])) for r in rows)
 
 
+def test_a_controller_that_never_flew_is_in_the_legend_and_keeps_its_colour() -> None:
+    """Every cascade flight failed (a torque config): the figure used to leave it out with
+    no word. Each controller keeps one colour across the missions' figures, one mission
+    lacking a controller or not; and a mission none of whose flights flew is still drawn
+    against the truth, as the rest."""
+    from mavdq.campaign.run import failed_row
+    from mavdq.plots.campaign import _mission_figure
+    from mavdq.plots.canvas import pyplot
+
+    def spec(m: str, c: str, seed: int) -> FlightSpec:
+        return FlightSpec(m, c, "calm", seed)
+
+    flown = [report_row(spec(m, c, k), _row(m, c, "calm", k))
+             for m, cs in (("a", ("paper", "nominal")), ("b", ("nominal",))) for c in cs
+             for k in (0, 1)]  # fmt: skip
+    failed = [failed_row(spec(m, "cascade", k), "UserError: torque level") for m in "ab"
+              for k in (0, 1)]  # fmt: skip
+    failed += [failed_row(spec("c", "paper", 0), "UserError: no")]
+    plt = pyplot(False)
+    palette = ["paper", "nominal", "cascade"]
+    legends = {}
+    for mission in "abc":
+        rows = [r for r in flown + failed if r["mission"] == mission]
+        fig = _mission_figure(plt, mission, rows, palette, "axes_true")
+        (legend,) = fig.legends
+        legends[mission] = {
+            text.get_text(): patch.get_facecolor()[:3]
+            for text, patch in zip(legend.get_texts(), legend.get_patches(), strict=True)
+        }
+        assert "against the truth" in fig.get_suptitle()
+        plt.close(fig)
+    assert list(legends["a"]) == ["paper", "nominal", "cascade (2 failed to fly)"]
+    assert list(legends["b"]) == ["nominal", "cascade (2 failed to fly)"]
+    assert legends["a"]["nominal"] == legends["b"]["nominal"]
+    assert legends["a"]["cascade (2 failed to fly)"] == legends["b"]["cascade (2 failed to fly)"]
+    assert list(legends["c"]) == ["paper (1 failed to fly)"]
+
+
 def test_report_refuses_a_folder_that_is_neither(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -27,12 +27,15 @@ def draw_campaign(campaign: Campaign, out: Path, *, show: bool = False) -> list[
     """One figure per mission into ``out``: ``campaign-<mission>.png``; their paths."""
     plt = pyplot(show)
     out.mkdir(parents=True, exist_ok=True)
-    rows = [r for r in campaign.rows if not r.get("error")]
     missions = list(dict.fromkeys(str(r["mission"]) for r in campaign.rows))
+    # One colour per controller in every figure, and one error set: the campaign's.
+    controllers = list(dict.fromkeys(str(r["controller"]) for r in campaign.rows))
+    errors = _errors_of([r for r in campaign.rows if not r.get("error")])
     figures = []
     for mission in missions:
-        mine = [r for r in rows if r["mission"] == mission]
-        figures.append((f"campaign-{_slug(mission)}.png", _mission_figure(plt, mission, mine)))
+        mine = [r for r in campaign.rows if r["mission"] == mission]
+        fig = _mission_figure(plt, mission, mine, controllers, errors)
+        figures.append((f"campaign-{_slug(mission)}.png", fig))
     paths = [save(fig, out / name) for name, fig in figures]
     if show:
         plt.show()
@@ -46,15 +49,23 @@ def _slug(name: str) -> str:
 
 
 def _errors_of(rows: list[Row]) -> ErrorSet:
-    has_truth = any(math.isfinite(figure(r, "axes_true", "x", "rms")) for r in rows)
-    return "axes_true" if has_truth else "axes"
+    """The truth's errors, unless the flights have only the estimate's (an older log)."""
+    truth = any(math.isfinite(figure(r, "axes_true", "x", "rms")) for r in rows)
+    estimate = any(math.isfinite(figure(r, "axes", "x", "rms")) for r in rows)
+    return "axes" if estimate and not truth else "axes_true"
 
 
-def _mission_figure(plt: Any, mission: str, rows: list[Row]) -> Figure:
-    errors = _errors_of(rows)
-    controllers = list(dict.fromkeys(str(r["controller"]) for r in rows))
-    scenarios = list(dict.fromkeys(str(r["scenario"]) for r in rows))
-    seeds = len({r["seed"] for r in rows})
+def _mission_figure(
+    plt: Any, mission: str, flights: list[Row], palette: list[str], errors: ErrorSet
+) -> Figure:
+    """``flights``: the mission's rows, those that failed to fly too (named in the
+    legend, so a controller none of whose flights flew is not silently missing)."""
+    rows = [r for r in flights if not r.get("error")]
+    controllers = list(dict.fromkeys(str(r["controller"]) for r in flights))
+    scenarios = list(dict.fromkeys(str(r["scenario"]) for r in flights))
+    seeds = len({r["seed"] for r in flights})
+    failed = {c: sum(1 for r in flights if r["controller"] == c and r.get("error"))
+              for c in controllers}  # fmt: skip
     fig: Figure = plt.figure(figsize=(4.0 * len(AXES), 8.0), layout="constrained")
     grid = fig.subplots(len(METRICS), len(AXES), squeeze=False)
     width = 0.8 / max(1, len(controllers))
@@ -62,6 +73,7 @@ def _mission_figure(plt: Any, mission: str, rows: list[Row]) -> Figure:
         for j, axis in enumerate(AXES):
             ax: Axes = grid[i][j]
             for k, controller in enumerate(controllers):
+                colour = f"C{palette.index(controller)}"
                 data, positions = [], []
                 for s, scenario in enumerate(scenarios):
                     values = [
@@ -80,22 +92,24 @@ def _mission_figure(plt: Any, mission: str, rows: list[Row]) -> Figure:
                     manage_ticks=False,
                 )  # fmt: skip
                 for box in boxes["boxes"]:
-                    box.set_facecolor(f"C{k}")
+                    box.set_facecolor(colour)
                     box.set_alpha(0.6)
                 for median in boxes["medians"]:
                     median.set_color("black")
                 for position, values in zip(positions, data, strict=True):
                     # the seeds themselves: a box of identical values is a line
-                    ax.plot([position] * len(values), values, "o", color=f"C{k}", ms=3)
+                    ax.plot([position] * len(values), values, "o", color=colour, ms=3)
             ax.set_xticks(range(len(scenarios)), scenarios, rotation=30, ha="right")
             ax.set_xlim(-0.6, len(scenarios) - 0.4)
             ax.set_title(f"{axis}: {metric_label}", fontsize=10)
             ax.set_ylabel("degrees" if axis == "yaw" else "m")
             ax.grid(True, axis="y", alpha=0.3)
     handles = [
-        plt.Rectangle((0, 0), 1, 1, facecolor=f"C{k}", alpha=0.6) for k in range(len(controllers))
+        plt.Rectangle((0, 0), 1, 1, facecolor=f"C{palette.index(c)}", alpha=0.6)
+        for c in controllers
     ]
-    fig.legend(handles, controllers, loc="outside lower center", ncols=max(1, len(controllers)))
+    labels = [f"{c} ({failed[c]} failed to fly)" if failed[c] else c for c in controllers]
+    fig.legend(handles, labels, loc="outside lower center", ncols=max(1, len(controllers)))
     what = "against the truth (axes_true)" if errors == "axes_true" else "against the estimate"
     fig.suptitle(f"{mission}: errors {what} over {seeds} seed{'s' if seeds != 1 else ''}")
     return fig
