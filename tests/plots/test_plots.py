@@ -244,6 +244,20 @@ def test_yaw_is_drawn_on_its_references_branch() -> None:
     assert drawn == pytest.approx([5.0, 181.0, 269.0, 179.0, -30.0])
 
 
+def test_the_reference_yaw_is_drawn_without_a_whole_turn_between_phases() -> None:
+    """The waypoints mission's last leg ends at 270° and its final hold starts at −90°,
+    the same heading: drawn as logged, the reference dropped a whole turn there."""
+    import numpy as np
+
+    from mavdq.plots.flight import unwrapped_deg
+
+    ref = np.array([math.nan, 180.0, 270.0, -90.0, -80.0, math.nan, 0.0])
+    assert np.array_equal(
+        unwrapped_deg(ref), [math.nan, 180.0, 270.0, 270.0, 280.0, math.nan, 360.0],
+        equal_nan=True,
+    )  # fmt: skip
+
+
 def test_the_attitude_figure_draws_yaw_on_the_references_branch(tmp_path: Path) -> None:
     import matplotlib
 

@@ -260,6 +260,16 @@ def _signal(log: FlightLog, name: str) -> NDArray[np.float64]:
     return column
 
 
+def unwrapped_deg(angle: NDArray[np.float64]) -> NDArray[np.float64]:
+    """An angle, degrees, without the jumps of a whole turn between samples (NaN kept):
+    the reference yaw is logged per phase, and the waypoints mission's last phase starts
+    at −90° where the leg before it ended at 270°, the same heading."""
+    out = angle.copy()
+    finite = np.isfinite(angle)
+    out[finite] = np.unwrap(angle[finite], period=360.0)
+    return out
+
+
 def yaw_on_reference_branch(
     yaw_deg: NDArray[np.float64], ref_deg: NDArray[np.float64]
 ) -> NDArray[np.float64]:
@@ -373,7 +383,7 @@ def _attitude(plt: Any, log: FlightLog) -> Figure:
     axes = figure.subplots(3, 1, sharex=True)
     for k, (ax, name) in enumerate(zip(axes, ("roll", "pitch", "yaw"), strict=True)):
         _shade(ax, log, labels=k == 0)
-        ref = _signal(log, "ref_yaw")
+        ref = unwrapped_deg(_signal(log, "ref_yaw"))
         angle = _signal(log, name)
         if name == "yaw":
             angle = yaw_on_reference_branch(angle, ref)
