@@ -61,6 +61,7 @@ def test_compare_flies_writes_prints_and_reports_a_tiny_campaign(
         (["--scenarios", "calm,hurricane"], "--scenarios: no 'hurricane'; expected one of"),
         (["--seeds", "0"], "--seeds 0: expected a whole number >= 1"),
         (["--workers", "0"], "--workers 0: expected a whole number >= 1"),
+        (["--cluster", ""], "--cluster: expected a scheduler's address"),
     ],
 )
 def test_compare_refuses_bad_input_in_one_line_before_flying(

@@ -52,7 +52,7 @@ def register(subparsers: Subparsers) -> None:
         "--controllers",
         metavar="A,B",
         help="registered controllers, comma-separated (default: all of them: "
-        f"{', '.join(CONTROLLER_NAMES)}...)",
+        f"{', '.join(CONTROLLER_NAMES)})",
     )
     parser.add_argument(
         "--scenarios",
@@ -195,6 +195,8 @@ def _check_options(args: argparse.Namespace) -> None:
         return
     if args.workers is not None and args.workers < 1:
         raise UserError(f"--workers {args.workers}: expected a whole number >= 1")
+    if args.cluster is not None and not args.cluster.strip():
+        raise UserError("--cluster: expected a scheduler's address, e.g. tcp://HOST:8786")
     if args.workers is not None and args.cluster is not None:
         raise UserError("--workers is for the local pool; a --cluster has its own workers")
 
