@@ -151,6 +151,10 @@ def test_compare_names_every_registered_controller_and_from_refuses_flying_optio
     # options that chose the flights would be silently ignored: refused as well
     assert main(["compare", "--from", str(tmp_path), "--controllers", "paper", "--seeds", "3"]) == 2
     assert "already flown: drop --controllers, --seeds" in capsys.readouterr().err
+    # a value given is given, the default's own too (it was taken for not given)
+    flying = ["--scenarios", "default", "--seeds", "20", "--autopilot", "px4"]
+    assert main(["compare", "--from", str(tmp_path), *flying]) == 2
+    assert "already flown: drop --scenarios, --seeds, --autopilot" in capsys.readouterr().err
     assert main(["compare", "--from", str(tmp_path)]) == 2
     assert "no campaign.json or campaign.csv" in capsys.readouterr().err
     assert main(["compare", "hover", "--controllers", "x", "--out", str(tmp_path)]) == 2

@@ -57,14 +57,14 @@ def register(subparsers: Subparsers) -> None:
     parser.add_argument(
         "--scenarios",
         metavar="A,B",
-        default=DEFAULT_SCENARIOS,
+        default=None,
         help="built-in mock scenarios of configs/mock-x650.yaml, comma-separated "
         f"(default: {DEFAULT_SCENARIOS})",
     )
     parser.add_argument(
         "--seeds",
         type=int,
-        default=DEFAULT_SEEDS,
+        default=None,
         metavar="N",
         help=f"fly seeds 0..N-1 of each combination (default: {DEFAULT_SEEDS})",
     )
@@ -72,9 +72,7 @@ def register(subparsers: Subparsers) -> None:
         "--config",
         help="controller config for every mission (default: the one each mission names)",
     )
-    parser.add_argument(
-        "--autopilot", choices=AUTOPILOTS, default="px4", help="the mock's flavour (default px4)"
-    )
+    parser.add_argument("--autopilot", choices=AUTOPILOTS, help="the mock's flavour (default px4)")
     parser.add_argument(
         "--out",
         type=Path,
@@ -145,12 +143,14 @@ def build_plan(args: argparse.Namespace) -> CampaignPlan:
 
     if not args.missions:
         raise UserError("expected at least one MISSION (or --from DIR)")
-    if args.seeds < 1:
-        raise UserError(f"--seeds {args.seeds}: expected a whole number >= 1")
+    seeds = DEFAULT_SEEDS if args.seeds is None else args.seeds
+    if seeds < 1:
+        raise UserError(f"--seeds {seeds}: expected a whole number >= 1")
     registered = tuple(CONTROLLERS)
     controllers = _names(args.controllers, "--controllers") or registered
     _check_known("--controllers", controllers, registered)
-    scenarios = _names(args.scenarios, "--scenarios")
+    given = DEFAULT_SCENARIOS if args.scenarios is None else args.scenarios
+    scenarios = _names(given, "--scenarios")
     known = load_mock_config(resolve_path(DEFAULT_PLANT_CONFIG_PATH)).scenario_names
     _check_known("--scenarios", scenarios, known)
     missions: list[MissionInput] = []
@@ -167,7 +167,7 @@ def build_plan(args: argparse.Namespace) -> CampaignPlan:
         config = load_controller_config(config_path)
         missions.append(MissionInput(mission.name, mission, str(path), config, str(config_path)))
     return CampaignPlan(
-        tuple(missions), controllers, scenarios, tuple(range(args.seeds)), args.autopilot
+        tuple(missions), controllers, scenarios, tuple(range(seeds)), args.autopilot or "px4"
     )
 
 
@@ -179,10 +179,11 @@ def _check_options(args: argparse.Namespace) -> None:
                 ("MISSION", bool(args.missions)),
                 # what chose the flights: the campaign in DIR was flown with its own
                 ("--controllers", args.controllers is not None),
-                ("--scenarios", args.scenarios != DEFAULT_SCENARIOS),
-                ("--seeds", args.seeds != DEFAULT_SEEDS),
+                # (None unless given: a default value given is given too)
+                ("--scenarios", args.scenarios is not None),
+                ("--seeds", args.seeds is not None),
                 ("--config", args.config is not None),
-                ("--autopilot", args.autopilot != "px4"),
+                ("--autopilot", args.autopilot is not None),
                 ("--out", args.out is not None),
                 ("--workers", args.workers is not None),
                 ("--cluster", args.cluster is not None),
