@@ -105,21 +105,36 @@ def _session_members(session: int) -> list[int]:
     return members
 
 
+IGNORING_SIGHUP = (
+    "import signal, sys; signal.signal(signal.SIGHUP, signal.SIG_IGN); "
+    "from mavdq.cli import main; sys.exit(main(sys.argv[1:]))"
+)
+"""``mavdq`` under ``nohup``: started with SIGHUP ignored"""
+
+
 @pytest.mark.realtime  # mavdq compare as a subprocess, stopped by signals
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
-@pytest.mark.parametrize("signals", [(signal.SIGTERM,), (signal.SIGTERM, signal.SIGINT)])
+@pytest.mark.parametrize(
+    "signals",
+    [(signal.SIGTERM,), (signal.SIGTERM, signal.SIGINT), (signal.SIGHUP,)],
+    ids=["sigterm", "twice", "sighup-ignored"],
+)
 def test_a_signalled_campaign_keeps_what_it_flew_and_leaves_no_process(
     tmp_path: Path, signals: tuple[signal.Signals, ...]
 ) -> None:
     """SIGTERM (timeout, a batch scheduler) stops a campaign as Ctrl-C does: exit 130,
     the finished flights kept. A second signal ends it at once instead of waiting on the
-    flights in progress (it used to hang). Either way no worker outlives it."""
+    flights in progress (it used to hang): whatever it kept, nothing is left running.
+    Under nohup (SIGHUP ignored) a hang-up changes nothing: the campaign flies on."""
+    ignoring = signals == (signal.SIGHUP,)
     mission = write_short_hover(tmp_path)
     out = tmp_path / "campaign"
+    seeds = 12 if ignoring else 40
+    mavdq = ["-c", IGNORING_SIGHUP] if ignoring else ["-m", "mavdq"]
     compare = subprocess.Popen(
-        [sys.executable, "-m", "mavdq", "compare", str(mission), "--controllers", "paper",
-         "--scenarios", "calm", "--seeds", "40", "--workers", "2", "--logs", "--quiet",
-         "--out", str(out)],
+        [sys.executable, *mavdq, "compare", str(mission), "--controllers", "paper",
+         "--scenarios", "calm", "--seeds", str(seeds), "--workers", "2", "--logs",
+         "--quiet", "--out", str(out)],
         start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     try:
@@ -130,17 +145,57 @@ def test_a_signalled_campaign_keeps_what_it_flew_and_leaves_no_process(
         for number in signals:
             compare.send_signal(number)
             time.sleep(0.02)
-        _, err = compare.communicate(timeout=60.0)
+        _, err = compare.communicate(timeout=120.0)
     finally:
         if compare.poll() is None:
             os.killpg(compare.pid, signal.SIGKILL)
-    assert compare.returncode == 130, err
-    document = json.loads((out / files.JSON_NAME).read_text())
-    assert document["run"]["complete"] is False and 1 <= len(document["rows"]) < 40, err
     deadline = time.monotonic() + 10.0
     while _session_members(compare.pid) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert _session_members(compare.pid) == []
+    if ignoring:
+        assert compare.returncode == 0, err
+        document = json.loads((out / files.JSON_NAME).read_text())
+        assert document["run"].get("complete", True) and len(document["rows"]) == seeds
+        return
+    assert compare.returncode == 130, err
+    if len(signals) > 1 and not (out / files.JSON_NAME).exists():
+        return  # the second signal came before any row reached the main process
+    document = json.loads((out / files.JSON_NAME).read_text())
+    assert document["run"]["complete"] is False and 1 <= len(document["rows"]) < seeds, err
+
+
+@pytest.mark.realtime  # mavdq compare as a subprocess, stopped as it starts
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+def test_a_campaign_stopped_as_it_starts_leaves_no_folder_and_no_process(tmp_path: Path) -> None:
+    """SIGTERM at any moment of the start (imports, the folder made, the pool starting):
+    the folders made for --out go again unless a flight was kept in them, and no process
+    of the campaign is left (it used to leave an empty folder, killed outright)."""
+    mission = write_short_hover(tmp_path)
+    for k, delay in enumerate((0.2, 0.5, 0.8, 1.1)):
+        top = tmp_path / f"run{k}"
+        out = top / "a" / "campaign"
+        compare = subprocess.Popen(
+            [sys.executable, "-m", "mavdq", "compare", str(mission), "--controllers", "paper",
+             "--scenarios", "calm", "--seeds", "40", "--workers", "2", "--quiet",
+             "--out", str(out)],
+            start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+            text=True,
+        )  # fmt: skip
+        try:
+            time.sleep(delay)
+            compare.send_signal(signal.SIGTERM)
+            _, err = compare.communicate(timeout=60.0)
+        finally:
+            if compare.poll() is None:
+                os.killpg(compare.pid, signal.SIGKILL)
+        assert compare.returncode in (130, -signal.SIGTERM), (delay, compare.returncode, err)
+        if not (out / files.JSON_NAME).exists():
+            assert not top.exists(), (delay, list(top.rglob("*")))
+        deadline = time.monotonic() + 10.0
+        while _session_members(compare.pid) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert _session_members(compare.pid) == [], delay
 
 
 def test_compare_names_every_registered_controller_and_from_refuses_flying_options(

@@ -104,6 +104,38 @@ def test_reset_starts_at_steady_state(x650) -> None:
     assert u_R == pytest.approx(0.0, abs=1e-9)
 
 
+@pytest.mark.parametrize(
+    ("model", "K"),
+    [
+        (ChannelModel("z", (0.0, 0.0), (17.8,)), (0.3364, 0.2803)),  # x650's height
+        (ChannelModel("z", (-2.0, -1.0), (3.0,)), (4.0, 3.0)),  # with position stiffness
+        (ChannelModel("x", (0.0, 0.0, -100.0, -20.0), (9.81, 25.0)), (80.0, 60.0, 20.0, 3.0)),
+    ],
+    ids=["x650-z", "a0", "order-4"],
+)
+def test_resume_starts_at_the_steady_state_that_keeps_the_learned_u_r(
+    model: ChannelModel, K: tuple[float, ...]
+) -> None:
+    """After ticks that taught it a u_R, resume() at another e_1 starts without a transient
+    and with the same u_R: the disturbance it had learned (with a0 ≠ 0 that steady state
+    holds u_R = u + (a0/b)·e_1, not u)."""
+    channel = ChannelController(model, K, 4.0, 0.01)
+    e1 = 0.3
+    channel.reset(e1=e1, u=0.0)
+    error = (e1,) + (0.0,) * (model.order - 1)
+    learned_u = 0.0
+    for _ in range(4000):  # a constant input the channel must cancel: u_R learns it
+        u = channel.command(error, 0.0, -10.0, 10.0) + 0.1
+        channel.apply(u)
+        learned_u = channel.status.u_R
+    assert abs(learned_u) > 0.05
+    channel.resume(e1=-0.2)
+    assert channel.status.u_R == pytest.approx(learned_u, abs=1e-12)
+    error = (-0.2,) + (0.0,) * (model.order - 1)
+    channel.command(error, 0.0, -10.0, 10.0)
+    assert channel._pending[3] == pytest.approx(learned_u, abs=1e-9)  # the first tick's u_R
+
+
 def test_frozen_compensator_holds_its_state(x650) -> None:
     model = channel_models(x650)["yaw"]
     gains = x650.channels.yaw

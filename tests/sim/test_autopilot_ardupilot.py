@@ -465,8 +465,8 @@ def test_a_lost_ground_station_is_fs_gcs_enable_and_only_sysid_mygcs_counts() ->
 
 
 def test_a_ground_stations_sticks_keep_its_link_alive_as_its_heartbeats_do() -> None:
-    """GCS_Common.cpp: RC_CHANNELS_OVERRIDE from SYSID_MYGCS's system, and MANUAL_CONTROL
-    from it aimed at this vehicle, end in sysid_mygcs_seen, as its HEARTBEAT does: no
+    """GCS_Common.cpp: RC_CHANNELS_OVERRIDE and MANUAL_CONTROL from SYSID_MYGCS's system
+    aimed at this vehicle end in sysid_mygcs_seen, as its HEARTBEAT does: no
     failsafe while they come. From another system, or aimed at another vehicle, they do
     not count, and FS_GCS_TIMEOUT after the last that did the failsafe comes."""
     client, autopilot = ready_in_guided()
@@ -478,8 +478,8 @@ def test_a_ground_stations_sticks_keep_its_link_alive_as_its_heartbeats_do() -> 
     client.mock.send(ours.heartbeat_encode(R.MAV_TYPE_GCS, 8, 0, 0, 4).pack(ours))
     released = (65535,) * 8
 
-    def override(by: Any) -> bytes:
-        return bytes(by.rc_channels_override_encode(1, 1, *released).pack(by))
+    def override(by: Any, target: int = 1) -> bytes:
+        return bytes(by.rc_channels_override_encode(target, 1, *released).pack(by))
 
     def sticks(by: Any, target: int) -> bytes:
         return bytes(by.manual_control_encode(target, 0, 0, 500, 0, 0).pack(by))
@@ -492,7 +492,7 @@ def test_a_ground_stations_sticks_keep_its_link_alive_as_its_heartbeats_do() -> 
     last = client.mock.now - 0.5  # the last that counted
     got: list[Any] = []
     while client.mock.now < last + 4.9:
-        for ignored in (override(other), sticks(other, 1), sticks(ours, 2)):
+        for ignored in (override(other), override(ours, 2), sticks(other, 1), sticks(ours, 2)):
             client.mock.send(ignored)
         got += client.run(0.5)
     assert autopilot.mode_name() == "GUIDED"

@@ -103,7 +103,8 @@ def _stopped_by_signals(pool: ProcessPoolExecutor) -> Iterator[None]:
     campaign: the first raises KeyboardInterrupt, and the flights in progress fly to their
     end to be kept; another kills the workers, and the campaign ends at once with the
     rows it has. (The workers are out of the terminal's process group, so nothing else
-    stops them.) Only the main thread can take signals: elsewhere nothing changes."""
+    stops them.) A signal the caller ignores stays ignored (``nohup``, a background job's
+    SIGINT). Only the main thread can take signals: elsewhere nothing changes."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -120,7 +121,11 @@ def _stopped_by_signals(pool: ProcessPoolExecutor) -> Iterator[None]:
             with contextlib.suppress(OSError):
                 process.kill()
 
-    previous = {number: signal.signal(number, on_signal) for number in STOP_SIGNALS}
+    previous = {
+        number: signal.signal(number, on_signal)
+        for number in STOP_SIGNALS
+        if signal.getsignal(number) is not signal.SIG_IGN
+    }
     try:
         yield
     finally:

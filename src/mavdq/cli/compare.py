@@ -23,6 +23,9 @@ from mavdq.control.names import CONTROLLER_NAMES
 from mavdq.errors import UserError
 
 if TYPE_CHECKING:
+    from collections.abc import Iterator
+    from types import FrameType
+
     from mavdq.campaign.files import Campaign
     from mavdq.campaign.plan import CampaignPlan
     from mavdq.campaign.run import Row
@@ -202,10 +205,10 @@ def _check_options(args: argparse.Namespace) -> None:
         raise UserError("--workers is for the local pool; a --cluster has its own workers")
 
 
-def _out_dir(args: argparse.Namespace) -> tuple[Path, bool]:
-    """The campaign's folder, made and known writable before anything flies, and whether
-    it was made here; never one that holds a campaign already (its files would be
-    overwritten, by a stopped run's few rows too)."""
+def _out_dir(args: argparse.Namespace) -> tuple[Path, list[Path]]:
+    """The campaign's folder, made and known writable before anything flies, and the
+    folders made for it here, deepest first; never one that holds a campaign already (its
+    files would be overwritten, by a stopped run's few rows too)."""
     from mavdq.campaign import files
 
     if args.out is not None:
@@ -220,7 +223,7 @@ def _out_dir(args: argparse.Namespace) -> tuple[Path, bool]:
             f"--out {out}: holds a campaign already ({files.CSV_NAME}); "
             "give another folder, or remove that one first"
         )
-    made = not out.exists()
+    made = [folder for folder in (out, *out.parents) if not folder.exists()]
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -228,6 +231,29 @@ def _out_dir(args: argparse.Namespace) -> tuple[Path, bool]:
     if not os.access(out, os.W_OK):
         raise UserError(f"--out {out}: cannot write there")
     return out, made
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt() -> Iterator[None]:
+    """SIGTERM and SIGHUP (unless ignored) stop the campaign as Ctrl-C does, from before
+    its folder is made: one stopped while it starts leaves nothing behind either. (The
+    local pool takes the signals over while it runs: mavdq.campaign.pool.)"""
+    import signal
+    import threading
+
+    def interrupt(signum: int, frame: FrameType | None) -> None:
+        raise KeyboardInterrupt
+
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        for number in (signal.SIGTERM, signal.SIGHUP):
+            if signal.getsignal(number) is not signal.SIG_IGN:
+                previous[number] = signal.signal(number, interrupt)
+    try:
+        yield
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
 
 
 def fly_campaign(args: argparse.Namespace, plan: CampaignPlan, out: Path) -> Campaign:
@@ -345,14 +371,15 @@ def run(args: argparse.Namespace) -> int:
             print(f"mavdq: compare: {args.from_dir}: {missing}", file=sys.stderr)
         return 1 if any(row["error"] for row in campaign.rows) else 0
     plan = build_plan(args)
-    out, made = _out_dir(args)
-    try:
-        campaign = fly_campaign(args, plan, out)
-    except BaseException:
-        if made:
-            with contextlib.suppress(OSError):
-                out.rmdir()  # only if empty: stopped before a flight was kept
-        raise
+    with _terminate_as_interrupt():
+        out, made = _out_dir(args)
+        try:
+            campaign = fly_campaign(args, plan, out)
+        except BaseException:
+            with contextlib.suppress(OSError):  # only while empty: no flight was kept
+                for folder in made:
+                    folder.rmdir()
+            raise
     try:
         csv_path, json_path = files.write(out, campaign)
     except OSError as exc:

@@ -65,6 +65,13 @@ class ChannelController:
         self._advance = compensator_step(ad, bd)
         self._out_gain = float(real.C[0, -1])  # u_R = g (z_n - e_1), g = fⁿ/b
         self._ad_matrix, self._bd_matrix = ad, bd
+        # u_R = α e_1 + β u at the steady state for constant e_1 and u (reset): β = 1,
+        # α = a0/b-like, zero for the shipped models (no position stiffness).
+        steady = np.linalg.solve(np.eye(model.order) - ad, bd)[-1]
+        self._steady_u_r = (
+            self._out_gain * (float(steady[0]) - 1.0),
+            self._out_gain * float(steady[1]),
+        )
         self._z: tuple[float, ...] = (0.0,) * model.order
         self._last = (0.0, 0.0, 0.0, 0.0, False)
         self._pending = (0.0, 0.0, 0.0, 0.0, 0.0, False)
@@ -82,14 +89,17 @@ class ChannelController:
         w = np.array([e1, u])
         z = np.linalg.solve(np.eye(n) - self._ad_matrix, self._bd_matrix @ w)
         self._z = tuple(float(v) for v in z)
-        # At that steady state the compensator holds u_R = u: the input it reads as the
-        # disturbance's cancellation (with e_1 constant, u + Δ = 0).
-        self._last = (u, 0.0, u if self.compensate else 0.0, 0.0, False)
+        self._last = (u, 0.0, 0.0, 0.0, False)
 
     def resume(self, e1: float) -> None:
         """:meth:`reset` for constant ``e_1`` at the steady state that keeps the last
-        ``u_R``: what the compensator had learned of the disturbance."""
-        self.reset(e1, self._last[2])
+        ``u_R``: what the compensator had learned of the disturbance. (That steady state
+        holds ``u_R = α e_1 + β u``: the ``u`` that keeps it is solved for.)"""
+        learned = self._last[2]
+        alpha, beta = self._steady_u_r
+        u = (learned - alpha * e1) / beta if self.compensate and beta != 0.0 else 0.0
+        self.reset(e1, u)
+        self._last = (u, 0.0, learned if self.compensate else 0.0, 0.0, False)
 
     @property
     def unsaturated_robust(self) -> float | None:

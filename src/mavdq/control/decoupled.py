@@ -312,7 +312,10 @@ class DecoupledController:
         along the tilt's own direction; the excess is taken off along ``∇T``, the least
         change, so a turn of the tilt's direction at the limit stays free; what that
         leaves stays within each channel's own bounds ``box`` (lo_x, hi_x, lo_y, hi_y),
-        which win. With one angle zero this is the per-channel bound itself."""
+        which win. With one angle zero this is the per-channel bound itself. It binds
+        wherever the tilt's rate passes the bound: near the limit, and for a diagonal at
+        both channels' full rate at any tilt (x650: √2·120°/s against 5/s·30°), where the
+        tilt rate is held to the bound's 150°/s."""
         cos_r, cos_p = cos(roll), cos(pitch)
         cos_t = cos_r * cos_p
         sin_t = sqrt(1.0 - cos_t * cos_t) if -1.0 < cos_t < 1.0 else 0.0

@@ -192,8 +192,11 @@ class ArduPilotAutopilot(MockAutopilot[int]):
         return msg.get_srcSystem() in self.ground_station_ids()
 
     def _on_rc_override(self, msg: Message) -> None:
-        """RC_CHANNELS_OVERRIDE from a ground station's system id counts as hearing it."""
-        if msg.get_srcSystem() in self.ground_station_ids():
+        """RC_CHANNELS_OVERRIDE from a ground station's system id counts as hearing it,
+        when it is for this vehicle (MAVLink_routing forwards the rest unhandled)."""
+        if msg.get_srcSystem() in self.ground_station_ids() and self._for_us(
+            msg.target_system, msg.target_component
+        ):
             self.ground_station_heard_at = self.now
 
     def _on_manual_control(self, msg: Message) -> None:
