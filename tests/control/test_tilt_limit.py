@@ -47,7 +47,10 @@ def _tilts_deg(flight_csv: Path) -> list[float]:
     return tilts
 
 
-@pytest.mark.parametrize("controller", ["paper", "extended"])
+@pytest.mark.parametrize(
+    "controller",
+    ["paper", pytest.param("extended", marks=pytest.mark.slow)],  # the same rule
+)
 def test_a_diagonal_raw_step_keeps_the_vehicles_tilt_within_the_limit(
     tmp_path: Path, controller: str
 ) -> None:

@@ -5,6 +5,7 @@ layout says; a folder that is neither is one line and exit 2."""
 from __future__ import annotations
 
 import math
+import shutil
 from collections.abc import Callable
 from pathlib import Path
 
@@ -178,6 +179,13 @@ def _damaged_flight(folder: Path, damage: str) -> None:
         _drop_column(folder / "flight.csv", "ref_x")
 
 
+@pytest.fixture(scope="module")
+def flown_hover(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One short hover's flight folder, flown once for the tests that damage a copy."""
+    tmp_path = tmp_path_factory.mktemp("flown")
+    return _flight_folder(tmp_path, write_short_hover(tmp_path))
+
+
 @pytest.mark.parametrize(
     ("damage", "message"),
     [
@@ -188,9 +196,14 @@ def _damaged_flight(folder: Path, damage: str) -> None:
     ],
 )
 def test_a_damaged_flight_folder_is_one_line_not_a_traceback(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], damage: str, message: str
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    flown_hover: Path,
+    damage: str,
+    message: str,
 ) -> None:
-    folder = _flight_folder(tmp_path, write_short_hover(tmp_path))
+    folder = tmp_path / "flight"
+    shutil.copytree(flown_hover, folder)
     _damaged_flight(folder, damage)
     assert main(["report", str(folder)]) == 2
     err = capsys.readouterr().err.strip()
