@@ -97,17 +97,35 @@ def run_local(
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
+SignalHandler = Callable[[int, FrameType | None], None]
+
+
 @contextlib.contextmanager
-def _stopped_by_signals(pool: ProcessPoolExecutor) -> Iterator[None]:
+def handling_signals(
+    handler: SignalHandler, numbers: Sequence[int] = STOP_SIGNALS
+) -> Iterator[None]:
+    """``handler`` takes the signals ``numbers`` while the block lasts, and the previous
+    handlers are back after it. A signal the process ignores stays ignored (``nohup``, a
+    background job's SIGINT). Only the main thread can take signals: elsewhere nothing
+    changes."""
+    previous: dict[int, Any] = {}
+    if threading.current_thread() is threading.main_thread():
+        for number in numbers:
+            if signal.getsignal(number) is not signal.SIG_IGN:
+                previous[number] = signal.signal(number, handler)
+    try:
+        yield
+    finally:
+        for number, before in previous.items():
+            signal.signal(number, before)
+
+
+def _stopped_by_signals(pool: ProcessPoolExecutor) -> contextlib.AbstractContextManager[None]:
     """Ctrl-C, SIGTERM (``timeout``, a batch scheduler, CI's cancel) or SIGHUP stop the
     campaign: the first raises KeyboardInterrupt, and the flights in progress fly to their
     end to be kept; another kills the workers, and the campaign ends at once with the
     rows it has. (The workers are out of the terminal's process group, so nothing else
-    stops them.) A signal the caller ignores stays ignored (``nohup``, a background job's
-    SIGINT). Only the main thread can take signals: elsewhere nothing changes."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
+    stops them.)"""
     stops = 0
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
@@ -121,16 +139,7 @@ def _stopped_by_signals(pool: ProcessPoolExecutor) -> Iterator[None]:
             with contextlib.suppress(OSError):
                 process.kill()
 
-    previous = {
-        number: signal.signal(number, on_signal)
-        for number in STOP_SIGNALS
-        if signal.getsignal(number) is not signal.SIG_IGN
-    }
-    try:
-        yield
-    finally:
-        for number, handler in previous.items():
-            signal.signal(number, handler)
+    return handling_signals(on_signal)
 
 
 def run_cluster(

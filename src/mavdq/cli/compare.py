@@ -23,7 +23,6 @@ from mavdq.control.names import CONTROLLER_NAMES
 from mavdq.errors import UserError
 
 if TYPE_CHECKING:
-    from collections.abc import Iterator
     from types import FrameType
 
     from mavdq.campaign.files import Campaign
@@ -233,27 +232,18 @@ def _out_dir(args: argparse.Namespace) -> tuple[Path, list[Path]]:
     return out, made
 
 
-@contextlib.contextmanager
-def _terminate_as_interrupt() -> Iterator[None]:
+def _terminate_as_interrupt() -> contextlib.AbstractContextManager[None]:
     """SIGTERM and SIGHUP (unless ignored) stop the campaign as Ctrl-C does, from before
     its folder is made: one stopped while it starts leaves nothing behind either. (The
     local pool takes the signals over while it runs: mavdq.campaign.pool.)"""
     import signal
-    import threading
+
+    from mavdq.campaign.pool import handling_signals
 
     def interrupt(signum: int, frame: FrameType | None) -> None:
         raise KeyboardInterrupt
 
-    previous = {}
-    if threading.current_thread() is threading.main_thread():
-        for number in (signal.SIGTERM, signal.SIGHUP):
-            if signal.getsignal(number) is not signal.SIG_IGN:
-                previous[number] = signal.signal(number, interrupt)
-    try:
-        yield
-    finally:
-        for number, handler in previous.items():
-            signal.signal(number, handler)
+    return handling_signals(interrupt, (signal.SIGTERM, signal.SIGHUP))
 
 
 def fly_campaign(args: argparse.Namespace, plan: CampaignPlan, out: Path) -> Campaign:
