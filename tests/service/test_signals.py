@@ -112,6 +112,24 @@ def test_a_signal_in_flight_holds_then_lands(tmp_path: Path, signum: int) -> Non
     assert any(",hold," in row for row in rows)
 
 
+@pytest.mark.parametrize("signum", [signal.SIGHUP, signal.SIGINT], ids=["SIGHUP", "SIGINT"])
+def test_a_signal_the_process_ignores_leaves_the_mission_flying(
+    tmp_path: Path, signum: int
+) -> None:
+    """``nohup mavdq fly …`` ignores SIGHUP, and a shell's background job SIGINT: the
+    terminal closing must not land a mission its pilot detached on purpose."""
+    before = signal.signal(signum, signal.SIG_IGN)
+    try:
+        ui = SignalAt("flying hover", signum)
+        outcome = fly(_plan(tmp_path), LinkChoice(url=None), ui)
+        assert signal.getsignal(signum) is signal.SIG_IGN
+    finally:
+        signal.signal(signum, before)
+    assert ui.sent
+    assert outcome.report["failsafes"] == [], outcome.report["failsafes"]
+    assert outcome.report["passed"], outcome.report
+
+
 def test_a_signal_during_the_landing_changes_nothing_and_the_flight_reports(
     tmp_path: Path,
 ) -> None:

@@ -165,10 +165,14 @@ def _signals(flight: Flight) -> Iterator[None]:
     # signal.signal, not loop.add_signal_handler: the lockstep loop never waits on the
     # self-pipe that add_signal_handler relies on; call_soon_threadsafe works on both.
     # SIGHUP: the terminal or the SSH session went away, which must not cut a flight.
+    # A signal the process ignores stays ignored, as Python leaves an ignored SIGINT:
+    # under ``nohup`` a closed terminal does not end the mission, nor does a SIGINT the
+    # shell keeps from a background job.
     previous: dict[signal.Signals, Any] = {}
     for sig in FLIGHT_SIGNALS:
         with contextlib.suppress(ValueError):  # not the main thread (tests)
-            previous[sig] = signal.signal(sig, on_signal)
+            if signal.getsignal(sig) is not signal.SIG_IGN:
+                previous[sig] = signal.signal(sig, on_signal)
 
     def late(signum: int, _frame: object) -> None:
         hold = _HOLD
