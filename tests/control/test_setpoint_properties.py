@@ -216,6 +216,24 @@ def _check_torque_setpoint(
             assert accel < 0.0, (channel, angle, rate, accel)
         if angle < -tilt and rate <= 0.0:
             assert accel > 0.0, (channel, angle, rate, accel)
+    # And the vehicle's tilt T: its acceleration ∇T·(θ_ch'', φ'') is held to
+    # accel_gain·(gain·(limit − T) − T'), at least −angular_accel_max, as far as each
+    # channel's own bounds (which win) allow.
+    cos_t = cos(roll) * cos(pitch)
+    sin_t = math.sqrt(max(0.0, 1.0 - cos_t * cos_t))
+    if sin_t >= 1e-9:  # neither level nor upside down: T has a direction
+        most = limits.angular_accel_max
+        g_x, g_y = cos(roll) * math.sin(-pitch) / sin_t, math.sin(roll) * cos(pitch) / sin_t
+        t_dot = g_x * -pitch_dot + g_y * roll_dot
+        accels = [controller.models[ch].b[1] * controller.channels[ch].status.u for ch in "xy"]
+        t_ddot = g_x * accels[0] + g_y * accels[1]
+        least = 0.0
+        for g, angle, rate in ((g_x, -pitch, -pitch_dot), (g_y, roll, roll_dot)):
+            upper = min(most, max(-most, k_rate * (k_angle * (tilt - angle) - rate)))
+            lower = max(-most, min(most, k_rate * (k_angle * (-tilt - angle) - rate)))
+            least += min(g * lower, g * upper)
+        bound = max(-most, k_rate * (k_angle * (tilt - math.acos(cos_t)) - t_dot), least)
+        assert t_ddot <= bound + 1e-6 * (1.0 + abs(t_ddot)), (roll, pitch, t_ddot, bound)
     used = _tilt_used(controller, state)
     mass = out.mass_kg
     _check_vertical(

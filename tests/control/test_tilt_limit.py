@@ -47,19 +47,31 @@ def _tilts_deg(flight_csv: Path) -> list[float]:
     return tilts
 
 
+PAPER_TABLE1 = X650.with_name("paper-table1.yaml")
+"""torque level: the paper's own interface, on the mock's in-process torque input"""
+
+
 @pytest.mark.parametrize(
-    "controller",
-    ["paper", pytest.param("extended", marks=pytest.mark.slow)],  # the same rule
+    ("controller", "config", "below"),
+    [
+        ("paper", X650, 2.0),
+        pytest.param("extended", X650, 2.0, marks=pytest.mark.slow),  # the same rule
+        # Torque level holds the tilt's acceleration, which brakes before the limit:
+        # 31.7° at 35° (a single axis of the same step flies 28.9°, per-angle limits gave
+        # the diagonal 38.8°).
+        ("paper", PAPER_TABLE1, 5.0),
+    ],
+    ids=["paper-rate", "extended-rate", "paper-torque"],
 )
 def test_a_diagonal_raw_step_keeps_the_vehicles_tilt_within_the_limit(
-    tmp_path: Path, controller: str
+    tmp_path: Path, controller: str, config: Path, below: float
 ) -> None:
-    """Flown at the limit (within 2° of it), the tilt overshoots it by no more than the
-    rate loop's lag allows a single angle (per-angle limits gave 40.6° at 30°)."""
-    limit = load_controller_config(X650).limits.tilt_deg
-    mission = write_mission(tmp_path, DIAGONAL_STEP)
-    plan = replace(mission_plan(mission, tmp_path / "log", X650), controller=controller)
+    """Flown near the limit (within ``below`` of it), the tilt overshoots it by no more than
+    the rate loop's lag allows a single angle (per-angle limits gave 40.6° at 30°)."""
+    limit = load_controller_config(config).limits.tilt_deg
+    mission = write_mission(tmp_path, {**DIAGONAL_STEP, "config": str(config)})
+    plan = replace(mission_plan(mission, tmp_path / "log", config), controller=controller)
     fly(plan, LinkChoice(url=None), _Quiet())
     flight_csv = tmp_path / "log" / "flight.csv"
     tilt = max(_tilts_deg(flight_csv))
-    assert limit - 2.0 < tilt < limit + 1.5, tilt
+    assert limit - below < tilt < limit + 1.5, tilt

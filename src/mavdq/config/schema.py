@@ -183,14 +183,17 @@ class RateLimits(_VerticalSpeedLimits):
 class TorqueLimits(_VerticalSpeedLimits):
     """Saturation of the torque-level outputs (paper interface)."""
 
-    tilt_deg: Annotated[float, Field(gt=0.0, lt=80.0)]
+    tilt_deg: Annotated[float, Field(gt=0.0, lt=80.0)] = Field(
+        description="the vehicle's tilt (cos tilt = cos roll cos pitch) above this is pulled "
+        "back, as at rate level"
+    )
     tilt_rate_gain: PositiveFloat = Field(
-        description="1/s; near the tilt limit the angle is to turn at no more than "
-        "tilt_rate_gain * (tilt limit - angle)"
+        description="1/s; near the tilt limit each angle, and the tilt itself, is to turn "
+        "at no more than tilt_rate_gain * (tilt limit - angle or tilt)"
     )
     tilt_accel_gain: PositiveFloat = Field(
-        description="1/s; the angular acceleration held to tilt_accel_gain * (that rate - "
-        "the angle's rate)"
+        description="1/s; the angular acceleration, and the tilt's own, held to "
+        "tilt_accel_gain * (that rate - the angle's or the tilt's rate)"
     )
     angular_accel_max: PositiveFloat = Field(description="rad/s², per axis")
     thrust_min_n: NonNegativeFloat

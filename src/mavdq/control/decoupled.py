@@ -41,6 +41,43 @@ def wrap_angle(angle: float) -> float:
     return (angle + pi) % _TWO_PI - pi
 
 
+def tilt_gradient(roll: float, pitch: float) -> tuple[float, float, float] | None:
+    """The tilt ``T`` (``cos T = cos φ cos θ``) and its gradient ``(∂T/∂θ_ch, ∂T/∂φ)``;
+    None when level or upside down, where it has no direction."""
+    cos_r, cos_p = cos(roll), cos(pitch)
+    cos_t = cos_r * cos_p
+    sin_t = sqrt(1.0 - cos_t * cos_t) if -1.0 < cos_t < 1.0 else 0.0
+    if sin_t < 1e-9:
+        return None
+    g_x = cos_r * sin(longitudinal_angle(pitch)) / sin_t
+    g_y = sin(roll) * cos_p / sin_t
+    return acos(cos_t), g_x, g_y
+
+
+def cut_along(
+    u_x: float, u_y: float, g_x: float, g_y: float, bound: float, box: tuple[float, ...]
+) -> tuple[float, float]:
+    """``(u_x, u_y)`` with ``g·u ≤ bound``: the excess taken off along ``g``, the least
+    change (a turn of the tilt's direction at the limit stays free), then held inside
+    ``box`` (lo_x, hi_x, lo_y, hi_y), which wins; a channel held at its own bound leaves
+    the rest of the cut to the other one. Unchanged when ``g·u`` is within the bound."""
+    t_dot = g_x * u_x + g_y * u_y
+    if t_dot <= bound:
+        return u_x, u_y
+    excess = (t_dot - bound) / (g_x * g_x + g_y * g_y)
+    lo_x, hi_x, lo_y, hi_y = box
+    u_x, u_y = u_x - excess * g_x, u_y - excess * g_y
+    u_x = hi_x if u_x > hi_x else (lo_x if u_x < lo_x else u_x)
+    u_y = hi_y if u_y > hi_y else (lo_y if u_y < lo_y else u_y)
+    if g_x * u_x + g_y * u_y > bound and g_x != 0.0:
+        u_x = (bound - g_y * u_y) / g_x
+        u_x = hi_x if u_x > hi_x else (lo_x if u_x < lo_x else u_x)
+    if g_x * u_x + g_y * u_y > bound and g_y != 0.0:
+        u_y = (bound - g_x * u_x) / g_y
+        u_y = hi_y if u_y > hi_y else (lo_y if u_y < lo_y else u_y)
+    return u_x, u_y
+
+
 class DecoupledController:
     """Decoupled robust controller (Eqs. 5-10) at the config's input level and loop rate.
 
@@ -309,48 +346,61 @@ class DecoupledController:
         ArduPilot's ANGLE_MAX), which per-channel bounds alone let a diagonal pass: 41° at
         a 30° limit. Its rate ``T' = ∇T·(θ_ch', φ')`` is held to
         ``tilt_rate_gain·(limit − T)`` (at least ``−roll_pitch_rate``), the per-channel rule
-        along the tilt's own direction; the excess is taken off along ``∇T``, the least
-        change, so a turn of the tilt's direction at the limit stays free; what that
-        leaves stays within each channel's own bounds ``box`` (lo_x, hi_x, lo_y, hi_y),
-        which win. With one angle zero this is the per-channel bound itself. It binds
-        wherever the tilt's rate passes the bound: near the limit, and for a diagonal at
-        both channels' full rate at any tilt (x650: √2·120°/s against 5/s·30°), where the
-        tilt rate is held to the bound's 150°/s."""
-        cos_r, cos_p = cos(roll), cos(pitch)
-        cos_t = cos_r * cos_p
-        sin_t = sqrt(1.0 - cos_t * cos_t) if -1.0 < cos_t < 1.0 else 0.0
-        if sin_t < 1e-9:
+        along the tilt's own direction (:func:`cut_along`), within each channel's own
+        bounds ``box`` (lo_x, hi_x, lo_y, hi_y). With one angle zero this is the
+        per-channel bound itself. It binds wherever the tilt's rate passes the bound: near
+        the limit, and for a diagonal at both channels' full rate at any tilt (x650:
+        √2·120°/s against 5/s·30°), where the tilt rate is held to the bound's 150°/s."""
+        gradient = tilt_gradient(roll, pitch)
+        if gradient is None:
             return u_x, u_y  # level, or upside down: no direction to limit along
-        g_x = cos_r * sin(longitudinal_angle(pitch)) / sin_t  # ∂T/∂θ_ch
-        g_y = sin(roll) * cos_p / sin_t  # ∂T/∂φ
-        t_dot = g_x * u_x + g_y * u_y
-        bound = self._tilt_gain * (self._tilt - acos(cos_t))
+        tilt, g_x, g_y = gradient
+        bound = self._tilt_gain * (self._tilt - tilt)
         rate = self._rp_rate
         bound = -rate if bound < -rate else bound
-        if t_dot <= bound:
+        return cut_along(u_x, u_y, g_x, g_y, bound, box)
+
+    def _tilt_accel_limited(
+        self,
+        u_x: float,
+        u_y: float,
+        angles: tuple[float, float],
+        rates: tuple[float, float],
+        b2: tuple[float, float],
+        box: tuple[float, ...],
+    ) -> tuple[float, float]:
+        """Torque level's :meth:`_tilt_limited`: the channels' inputs ``(u_x, u_y)`` with
+        the tilt's acceleration ``∇T·(θ_ch'', φ'')`` (``θ_ch'' = b2x u_x``, ``φ'' = b2y
+        u_y``) held to ``tilt_accel_gain·(tilt_rate_gain·(limit − T) − T')``, at least
+        ``−angular_accel_max``: :meth:`_angle_accel_bounds`' rule along the tilt's
+        direction, which with one angle zero it is. ``angles`` are ``(θ_ch, φ)``,
+        ``rates`` their rates, ``box`` the per-channel acceleration bounds (lo_x, hi_x,
+        lo_y, hi_y), which win. The curvature term of ``T''`` (``|ṡ_⊥|²/T`` for a tilt
+        turning its direction) is left out, as the per-channel rule leaves out coupling."""
+        theta_ch, phi = angles
+        gradient = tilt_gradient(phi, -theta_ch)
+        if gradient is None:
             return u_x, u_y
-        excess = (t_dot - bound) / (g_x * g_x + g_y * g_y)
-        lo_x, hi_x, lo_y, hi_y = box
-        u_x, u_y = u_x - excess * g_x, u_y - excess * g_y
-        u_x = hi_x if u_x > hi_x else (lo_x if u_x < lo_x else u_x)
-        u_y = hi_y if u_y > hi_y else (lo_y if u_y < lo_y else u_y)
-        # A channel held at its own bound leaves the rest of the cut to the other one.
-        if g_x * u_x + g_y * u_y > bound and g_x != 0.0:
-            u_x = (bound - g_y * u_y) / g_x
-            u_x = hi_x if u_x > hi_x else (lo_x if u_x < lo_x else u_x)
-        if g_x * u_x + g_y * u_y > bound and g_y != 0.0:
-            u_y = (bound - g_x * u_x) / g_y
-            u_y = hi_y if u_y > hi_y else (lo_y if u_y < lo_y else u_y)
-        return u_x, u_y
+        tilt, g_x, g_y = gradient
+        b2x, b2y = b2
+        a_x, a_y = b2x * u_x, b2y * u_y
+        bound = self._tilt_accel * (
+            self._tilt_gain * (self._tilt - tilt) - (g_x * rates[0] + g_y * rates[1])
+        )
+        accel = self._accel
+        bound = -accel if bound < -accel else bound
+        if g_x * a_x + g_y * a_y <= bound:
+            return u_x, u_y  # as commanded, not rounded through the accelerations
+        a_x, a_y = cut_along(a_x, a_y, g_x, g_y, bound, box)
+        return a_x / b2x, a_y / b2y
 
     def _angle_accel_bounds(self, angle: float, rate: float) -> tuple[float, float]:
         """Angular-acceleration bounds (channel units, rad/s²) that keep the channel angle
         inside the tilt limit at torque level: the rate toward the limit is held to
         ``tilt_rate_gain·(±limit − angle)``, by ``tilt_accel_gain`` times its excess,
         within ``±angular_accel_max``. Beyond the limit and still turning out, both
-        bounds pull back. (Per channel: at torque level, the paper's own interface on the
-        mock, a diagonal can pass the tilt limit, which :meth:`_tilt_limited` prevents at
-        rate level.)"""
+        bounds pull back. Per channel: :meth:`_tilt_accel_limited` then holds the tilt
+        itself."""
         limit, k_angle, k_rate, accel = self._tilt, self._tilt_gain, self._tilt_accel, self._accel
         upper = k_rate * (k_angle * (limit - angle) - rate)
         lower = k_rate * (k_angle * (-limit - angle) - rate)
@@ -413,10 +463,17 @@ class DecoupledController:
         b_yaw, b_z = models["yaw"].b[0], models["z"].b[0]
         roll, pitch, _ = state.euler
         roll_dot, pitch_dot, _ = euler_rates(state.body_rates, roll, pitch)
-        lo, hi = self._angle_accel_bounds(longitudinal_angle(pitch), longitudinal_angle(pitch_dot))
-        u_x = ch["x"].update(errors["x"], ff[0], lo / b2x, hi / b2x)
-        lo, hi = self._angle_accel_bounds(lateral_angle(roll), lateral_angle(roll_dot))
-        u_y = ch["y"].update(errors["y"], ff[1], lo / b2y, hi / b2y)
+        angles = (longitudinal_angle(pitch), lateral_angle(roll))
+        rates = (longitudinal_angle(pitch_dot), lateral_angle(roll_dot))
+        lo_x, hi_x = self._angle_accel_bounds(angles[0], rates[0])
+        u_x = ch["x"].command(errors["x"], ff[0], lo_x / b2x, hi_x / b2x)
+        lo_y, hi_y = self._angle_accel_bounds(angles[1], rates[1])
+        u_y = ch["y"].command(errors["y"], ff[1], lo_y / b2y, hi_y / b2y)
+        u_x, u_y = self._tilt_accel_limited(
+            u_x, u_y, angles, rates, (b2x, b2y), (lo_x, hi_x, lo_y, hi_y)
+        )
+        ch["x"].apply(u_x)
+        ch["y"].apply(u_y)
         u_yaw = ch["yaw"].update(errors["yaw"], ff[2], -accel / b_yaw, accel / b_yaw)
         mass = self._mass
         # Lift T gives vertical acceleration T·tilt/m - g = b_z u_z.
