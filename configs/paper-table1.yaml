@@ -34,10 +34,11 @@ limits:
   tilt_deg: 35.0
   # The tilt limit at torque level, where the channels command angular acceleration: each
   # angle, and the tilt itself (cos T = cos φ cos θ), may turn toward the limit at
-  # tilt_rate_gain·(limit − angle) at most, and the acceleration is held to
-  # tilt_accel_gain·(that rate − angle rate). 5 and 20 1/s put
+  # tilt_rate_gain·(limit − angle, or limit − T) at most, and the acceleration is held to
+  # tilt_accel_gain·(that rate − the angle's or T's rate). 5 and 20 1/s put
   # the pull-back at ω_n = 10 rad/s, critically damped (20 = 4·5), and leave the level
-  # vehicle its whole angular_accel_max (20·5·0.61 rad ≈ 61 rad/s²).
+  # vehicle its whole angular_accel_max on one axis (20·5·0.61 rad ≈ 61 rad/s² along the
+  # tilt: a diagonal gets 43 per axis).
   tilt_rate_gain: 5.0       # 1/s
   tilt_accel_gain: 20.0     # 1/s
   angular_accel_max: 60.0   # rad/s², per axis

@@ -21,6 +21,7 @@ from hypothesis import strategies as st
 
 from flight_harness import PointQuad
 from mavdq.config import ControllerConfig, load_controller_config
+from mavdq.control.channel import ChannelStatus
 from mavdq.control.decoupled import DecoupledController
 from mavdq.control.frames import body_rates_from_euler, euler_rates
 from mavdq.control.types import RateSetpoint, Reference, TorqueSetpoint, VehicleState
@@ -133,8 +134,13 @@ def _check_rate_setpoint(
         t_dot = g_x * applied["x"].u + g_y * applied["y"].u
         (lo_x, hi_x), (lo_y, hi_y) = box["x"], box["y"]
         least = min(g_x * lo_x, g_x * hi_x) + min(g_y * lo_y, g_y * hi_y)
-        bound = max(-rp, gain * (tilt - math.acos(cos_t)), least)
+        rule = max(-rp, gain * (tilt - math.acos(cos_t)))
+        bound = max(rule, least)
         assert t_dot <= bound + 1e-6, (roll, pitch, t_dot, bound)
+        # Where the rule cut the channels' own commands, it cut no more than it needed to.
+        commanded = _commanded(applied["x"], lo_x, hi_x), _commanded(applied["y"], lo_y, hi_y)
+        if g_x * commanded[0] + g_y * commanded[1] > rule + 1e-6:
+            assert t_dot >= bound - 1e-6, (roll, pitch, t_dot, bound)
 
     # Vertical speed: the acceleration the thrust asks for, b_z·(T·tilt − T_hover).
     hover = config.channels.z.model.hover_thrust
@@ -147,6 +153,13 @@ def _check_rate_setpoint(
         floor=b_z * (limits.thrust_min * used - hover),
         ceiling=b_z * (limits.thrust_max * used - hover),
     )
+
+
+def _commanded(status: ChannelStatus, lower: float, upper: float) -> float:
+    """The channel's own command within its own bounds, before any rule that mixes the
+    channels cut it (the sum in the channel's order)."""
+    command = status.u_N + status.u_R + status.u_ff
+    return upper if command > upper else (lower if command < lower else command)
 
 
 def _tilt_used(controller: DecoupledController, state: VehicleState) -> float:
@@ -225,15 +238,24 @@ def _check_torque_setpoint(
         most = limits.angular_accel_max
         g_x, g_y = cos(roll) * math.sin(-pitch) / sin_t, math.sin(roll) * cos(pitch) / sin_t
         t_dot = g_x * -pitch_dot + g_y * roll_dot
-        accels = [controller.models[ch].b[1] * controller.channels[ch].status.u for ch in "xy"]
-        t_ddot = g_x * accels[0] + g_y * accels[1]
-        least = 0.0
-        for g, angle, rate in ((g_x, -pitch, -pitch_dot), (g_y, roll, roll_dot)):
+        b2 = [controller.models[ch].b[1] for ch in "xy"]
+        statuses = [controller.channels[ch].status for ch in "xy"]
+        t_ddot = g_x * b2[0] * statuses[0].u + g_y * b2[1] * statuses[1].u
+        least = t_cmd = 0.0
+        for g, angle, rate, b, status in zip(
+            (g_x, g_y), (-pitch, roll), (-pitch_dot, roll_dot), b2, statuses, strict=True
+        ):
             upper = min(most, max(-most, k_rate * (k_angle * (tilt - angle) - rate)))
             lower = max(-most, min(most, k_rate * (k_angle * (-tilt - angle) - rate)))
             least += min(g * lower, g * upper)
-        bound = max(-most, k_rate * (k_angle * (tilt - math.acos(cos_t)) - t_dot), least)
-        assert t_ddot <= bound + 1e-6 * (1.0 + abs(t_ddot)), (roll, pitch, t_ddot, bound)
+            t_cmd += g * b * _commanded(status, lower / b, upper / b)
+        rule = max(-most, k_rate * (k_angle * (tilt - math.acos(cos_t)) - t_dot))
+        bound = max(rule, least)
+        tol = 1e-9 * (1.0 + abs(t_ddot) + abs(bound))
+        assert t_ddot <= bound + tol, (roll, pitch, t_ddot, bound)
+        # Where the rule cut the channels' own commands, it cut no more than it needed to.
+        if t_cmd > rule + tol:
+            assert t_ddot >= bound - tol, (roll, pitch, t_ddot, bound)
     used = _tilt_used(controller, state)
     mass = out.mass_kg
     _check_vertical(

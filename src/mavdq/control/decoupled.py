@@ -351,9 +351,12 @@ class DecoupledController:
         per-channel bound itself. It binds wherever the tilt's rate passes the bound: near
         the limit, and for a diagonal at both channels' full rate at any tilt (x650:
         √2·120°/s against 5/s·30°), where the tilt rate is held to the bound's 150°/s."""
-        gradient = tilt_gradient(roll, pitch)
+        gradient = tilt_gradient(roll, pitch) if roll != 0.0 and pitch != 0.0 else None
         if gradient is None:
-            return u_x, u_y  # level, or upside down: no direction to limit along
+            # Level, or upside down: no direction to limit along. One angle zero: the
+            # channels' own bounds are the rule, exactly (acos(cos θ) is not |θ| to the
+            # last bit, and the cut would move a channel held at its bound by an ulp).
+            return u_x, u_y
         tilt, g_x, g_y = gradient
         bound = self._tilt_gain * (self._tilt - tilt)
         rate = self._rp_rate
@@ -375,12 +378,16 @@ class DecoupledController:
         ``−angular_accel_max``: :meth:`_angle_accel_bounds`' rule along the tilt's
         direction, which with one angle zero it is. ``angles`` are ``(θ_ch, φ)``,
         ``rates`` their rates, ``box`` the per-channel acceleration bounds (lo_x, hi_x,
-        lo_y, hi_y), which win. The curvature term of ``T''`` (``|ṡ_⊥|²/T`` for a tilt
-        turning its direction) is left out, as the per-channel rule leaves out coupling."""
+        lo_y, hi_y), which win. As at rate level, it binds for a diagonal at both
+        channels' full acceleration at any tilt: near level and at rest the tilt keeps
+        ``tilt_accel_gain·tilt_rate_gain·limit`` along its direction (paper-table1:
+        61 rad/s², 43 per axis on a diagonal, against 60 on one axis). The curvature term
+        of ``T''`` (``|ṡ_⊥|²/T`` for a tilt turning its direction) is left out, as the
+        per-channel rule leaves out coupling."""
         theta_ch, phi = angles
-        gradient = tilt_gradient(phi, -theta_ch)
+        gradient = tilt_gradient(phi, -theta_ch) if theta_ch != 0.0 and phi != 0.0 else None
         if gradient is None:
-            return u_x, u_y
+            return u_x, u_y  # as in :meth:`_tilt_limited`
         tilt, g_x, g_y = gradient
         b2x, b2y = b2
         a_x, a_y = b2x * u_x, b2y * u_y
@@ -391,8 +398,9 @@ class DecoupledController:
         bound = -accel if bound < -accel else bound
         if g_x * a_x + g_y * a_y <= bound:
             return u_x, u_y  # as commanded, not rounded through the accelerations
-        a_x, a_y = cut_along(a_x, a_y, g_x, g_y, bound, box)
-        return a_x / b2x, a_y / b2y
+        cut_x, cut_y = cut_along(a_x, a_y, g_x, g_y, bound, box)
+        # A channel the cut left alone keeps its own u, to the bit.
+        return (u_x if cut_x == a_x else cut_x / b2x), (u_y if cut_y == a_y else cut_y / b2y)
 
     def _angle_accel_bounds(self, angle: float, rate: float) -> tuple[float, float]:
         """Angular-acceleration bounds (channel units, rad/s²) that keep the channel angle
