@@ -8,6 +8,7 @@ from __future__ import annotations
 import copy
 import subprocess
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -357,6 +358,36 @@ def test_outputs_that_cannot_be_written_are_refused_before_flying(
     code, err = _run([*FLY, "--log-dir", str(tmp_path / "l"), "--report", str(report)], capsys)
     _one_line_exit_2(code, err, "--report", "is not a folder")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["not-a-folder"]  # nothing made
+
+
+UNWRITABLE = Path("/proc/mavdq-cannot-write-here")
+"""refuses a new file whoever asks (root passes every mode-bit check)"""
+
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux's /proc")
+@pytest.mark.parametrize(
+    ("argv", "option"),
+    [
+        (["identify", "--quiet", "--out", str(UNWRITABLE / "id.yaml")], "--out"),
+        (["identify", "--quiet", "--out", str(UNWRITABLE.with_suffix(".yaml"))], "--out"),
+        (["tune", "x650", "--out", str(UNWRITABLE.with_suffix(".yaml"))], "--out"),
+        ([*FLY, "--log-dir", str(UNWRITABLE)], "--log-dir"),
+        ([*FLY, "--report", str(UNWRITABLE.with_suffix(".json"))], "--report"),
+    ],
+    ids=["identify-folder", "identify-file", "tune", "fly-logs", "fly-report"],
+)
+def test_an_output_the_system_refuses_is_refused_before_anything_flies(
+    argv: list[str], option: str, tmp_path: Path, capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:  # fmt: skip
+    """Not only the mode bits: an identification flight flown for nothing is minutes of
+    armed flight on a real vehicle."""
+    monkeypatch.chdir(tmp_path)  # fly's default log folder, had the refusal not come
+    started = time.monotonic()
+    code, err = _run(argv, capsys)
+    _one_line_exit_2(code, err, option, "cannot be created", "not writable")
+    assert time.monotonic() - started < 5.0  # an identification flight takes longer
+    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.realtime

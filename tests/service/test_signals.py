@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
+import json
 import os
 import signal
 from pathlib import Path
@@ -23,7 +24,7 @@ from mavdq.config import load_controller_config
 from mavdq.mission import load_mission
 from mavdq.mission.loader import mission_config_path
 from mavdq.service.flight import Flight, FlightPlan
-from mavdq.service.runner import LinkChoice, _signals, fly, held_signals
+from mavdq.service.runner import LinkChoice, _signals, fly, held_signals, write_report
 from mavdq.sim.autopilot import build_autopilot
 
 REPO = Path(__file__).resolve().parents[2]
@@ -110,6 +111,19 @@ def test_a_signal_in_flight_holds_then_lands(tmp_path: Path, signum: int) -> Non
     assert "landed and disarmed" in ui.lines
     rows = (outcome.log_dir / "flight.csv").read_text().splitlines()
     assert any(",hold," in row for row in rows)
+    # Stopped in the take-off: no steady window flown. Said so, and report.json stays
+    # JSON (no NaN token, which strict parsers refuse).
+    assert (
+        "x steady |error|: not measured, no steady window flown"
+        in (outcome.report["criteria_missed"])
+    )
+    write_report(outcome, None)
+    report = json.loads((outcome.log_dir / "report.json").read_text(), parse_constant=_refuse)
+    assert report["axes"]["x"]["steady_max_abs"] is None
+
+
+def _refuse(constant: str) -> None:
+    raise AssertionError(f"{constant} is not JSON")
 
 
 @pytest.mark.parametrize("signum", [signal.SIGHUP, signal.SIGINT], ids=["SIGHUP", "SIGINT"])

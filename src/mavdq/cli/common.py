@@ -148,13 +148,36 @@ def link_choice(args: argparse.Namespace, backend: Backend = "pymavlink") -> Lin
     )
 
 
+def check_creatable(option: str, path: Path) -> None:
+    """``path`` can be made later: its nearest existing ancestor is a folder a file can be
+    made in. Tried, not only read from the mode bits: root passes every ``os.access``
+    test, and a read-only mount, ``chattr +i`` or /proc still refuse the write."""
+    import tempfile
+
+    ancestor = path.parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise UserError(f"{option} {path}: cannot be created, {ancestor} is not a folder")
+    try:
+        handle, probe = tempfile.mkstemp(prefix=".mavdq-probe-", dir=ancestor)
+    except OSError as exc:
+        raise UserError(
+            f"{option} {path}: cannot be created, {ancestor} is not writable ({exc.strerror})"
+        ) from None
+    os.close(handle)
+    os.unlink(probe)
+
+
 def check_out_file(out: Path) -> None:
-    """``--out FILE`` for a config: not a folder (checked before anything flies)."""
+    """``--out FILE`` for a config: not a folder, and writable (checked before anything
+    flies: a flight's result must never be lost to its output)."""
     if out.is_dir():
         raise UserError(
             f"--out {out}: that is a folder; give the config file to write, "
             f"e.g. --out {out / 'my-quad.yaml'}"
         )
+    check_creatable("--out", out)
 
 
 def move_into_place(staged: Path, out: Path) -> None:

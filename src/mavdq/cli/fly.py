@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -20,6 +19,7 @@ from mavdq.cli.common import (
     ConsoleUi,
     add_link_options,
     add_mock_options,
+    check_creatable,
     check_seed,
     check_system_ids,
     lasting_console,
@@ -212,24 +212,13 @@ def _check_options(args: argparse.Namespace) -> None:
     check_seed(args.seed)
 
 
-def _creatable(option: str, path: Path) -> None:
-    """``path`` can be made later: its nearest existing ancestor is a writable folder."""
-    ancestor = path.parent
-    while not ancestor.exists() and ancestor != ancestor.parent:
-        ancestor = ancestor.parent
-    if not ancestor.is_dir():
-        raise UserError(f"{option} {path}: cannot be created, {ancestor} is not a folder")
-    if not os.access(ancestor, os.W_OK | os.X_OK):
-        raise UserError(f"{option} {path}: cannot be created, {ancestor} is not writable")
-
-
 def _check_outputs(log_dir: Path, report: Path | None) -> None:
     """Refuse before flying what could not be written after it (nothing is made here)."""
     if report is not None:
         if report.is_dir():
             raise UserError(f"--report {report}: is a folder; expected a file name, e.g. out.json")
-        _creatable("--report", report)
-    _creatable("--log-dir", log_dir)
+        check_creatable("--report", report)
+    check_creatable("--log-dir", log_dir)
 
 
 def run(args: argparse.Namespace) -> int:

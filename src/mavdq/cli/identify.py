@@ -366,12 +366,16 @@ def _report_and_write(
     if args.out is not None:
         text = config_text(base, model_values(fits), header(fits, source, base), args.out)
         text = re.sub(r"^name: .*$", f"name: {args.out.stem}", text, count=1, flags=re.MULTILINE)
-        args.out.parent.mkdir(parents=True, exist_ok=True)
         # Beside the target (relative paths resolve alike), checked, then moved into
         # place: a config that fails (A_iH no longer Hurwitz with the kept gains) is
         # never left behind.
         staged = args.out.with_name(f".{args.out.name}.partial")
-        staged.write_text(text, encoding="utf-8")
+        try:
+            args.out.parent.mkdir(parents=True, exist_ok=True)
+            staged.write_text(text, encoding="utf-8")
+        except OSError as exc:  # it could be made when the flight began (check_out_file)
+            staged.unlink(missing_ok=True)
+            raise UserError(f"--out {args.out}: cannot write it: {exc.strerror}") from None
         try:
             load_controller_config(staged)
         except BaseException:

@@ -773,6 +773,9 @@ def run(args: argparse.Namespace) -> int:
                 raise UserError(
                     f"{out}: channels.{ch}.K did not come out as designed (a bug in tune)"
                 )
+    except OSError as exc:  # write_config's own writes: the folder changed since the check
+        staged.unlink(missing_ok=True)
+        raise UserError(f"--out {out}: cannot write it: {exc.strerror}") from None
     except BaseException:
         staged.unlink(missing_ok=True)
         raise

@@ -6,7 +6,8 @@ z up), yaw in degrees. ``rms`` and ``max_abs`` cover every phase after take-off;
 (what the autopilot reported) minus the reference; ``axes_true``, only where the truth
 is known (the built-in mock, :mod:`.truth`), is the true position and yaw minus the same
 reference, same structure. The pass criteria judge ``axes``: the truth is for analysis,
-a real flight has none.
+a real flight has none. A figure nothing measured (a flight stopped before its first
+steady window, no latency timed) is ``null``: JSON has no NaN.
 
 ``loop.latency_ms_p50/p99`` is the span ``loop.latency_span`` names: with mavdq's own
 link, from the ATTITUDE handed to the control loop (already read from the socket and
@@ -95,13 +96,31 @@ def judge(results: dict[str, AxisResult], compiled: CompiledMission) -> list[str
         result = results[axis]
         limit = _bound(criteria.steady_max_abs, axis)
         if limit is not None and not result.steady_max_abs <= limit:
-            misses.append(
-                f"{axis} steady |error| {result.steady_max_abs:.3g}{unit} > {limit:g}{unit}"
-            )
+            if math.isnan(result.steady_max_abs):
+                misses.append(f"{axis} steady |error|: not measured, no steady window flown")
+            else:
+                misses.append(
+                    f"{axis} steady |error| {result.steady_max_abs:.3g}{unit} > {limit:g}{unit}"
+                )
         limit = _bound(criteria.rms, axis)
         if limit is not None and not result.rms <= limit:
-            misses.append(f"{axis} rms error {result.rms:.3g}{unit} > {limit:g}{unit}")
+            if math.isnan(result.rms):
+                misses.append(f"{axis} rms error: not measured, nothing of the mission flown")
+            else:
+                misses.append(f"{axis} rms error {result.rms:.3g}{unit} > {limit:g}{unit}")
     return misses
+
+
+def json_ready(value: Any) -> Any:
+    """``value`` with every non-finite float as None: JSON has no NaN (RFC 8259), and a
+    figure nothing measured (no steady window flown, no latency) is null in report.json."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {key: json_ready(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_ready(item) for item in value]
+    return value
 
 
 def percentile_ms(values_ns: list[int], q: float) -> float:

@@ -28,6 +28,7 @@ from mavdq.link import LinkError, MavlinkCodec, MavlinkEndpoint, SigningKey, Tlo
 from mavdq.link.transport import Transport
 from mavdq.service.backends.mavlink import MavlinkBackend
 from mavdq.service.flight import Flight, FlightOutcome, FlightPlan, FlightUi
+from mavdq.service.report import json_ready
 from mavdq.service.truth import TrueState
 
 if TYPE_CHECKING:
@@ -77,7 +78,7 @@ def _codec(plan: FlightPlan, link: LinkChoice) -> MavlinkCodec:
 
 
 def write_report(outcome: FlightOutcome, extra_path: Path | None) -> None:
-    text = json.dumps(outcome.report, indent=2)
+    text = json.dumps(json_ready(outcome.report), indent=2, allow_nan=False)
     (outcome.log_dir / "report.json").write_text(text + "\n", encoding="utf-8")
     if extra_path is not None:
         extra_path.parent.mkdir(parents=True, exist_ok=True)
@@ -280,7 +281,12 @@ async def _tlog(plan: FlightPlan) -> AsyncIterator[TlogWriter | None]:
     if not plan.logs:
         yield None
         return
-    plan.log_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        plan.log_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(
+            f"{plan.log_dir}: cannot make the flight's log folder: {exc.strerror}"
+        ) from None
     async with TlogWriter(
         plan.log_dir / "flight.tlog", plan.config.link.tlog_flush_period_s
     ) as tlog:
