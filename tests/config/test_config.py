@@ -200,6 +200,28 @@ def test_extends_overrides_only_what_it_names(repo_root: Path, paper) -> None:
     assert variant.name != paper.name
 
 
+def test_a_copied_variant_and_a_users_extends_find_the_shipped_config(
+    repo_root: Path, tmp_path: Path
+) -> None:
+    """``extends:`` beside the file first, then the shipped config of that name, as a
+    mission's ``config:`` resolves: a copy of a shipped variant works in any folder."""
+    shipped = repo_root / "configs/paper-table1-kz-redesigned.yaml"
+    copy = tmp_path / shipped.name
+    copy.write_text(shipped.read_text())
+    assert load_controller_config(copy) == load_controller_config(shipped)
+    mine = tmp_path / "my-quad.yaml"
+    mine.write_text("extends: x650\nname: my-quad\n")
+    assert (
+        load_controller_config(mine).channels
+        == load_controller_config(repo_root / "configs/x650.yaml").channels
+    )
+    beside = tmp_path / "x650.yaml"  # a file of that name beside it wins over the shipped
+    beside.write_text("extends: x650.yaml\n")
+    mine.write_text("extends: x650.yaml\n")
+    with pytest.raises(ConfigError, match="extends itself in a loop"):
+        load_controller_config(mine)
+
+
 def test_extends_loop_and_errors_name_the_file(tmp_path: Path) -> None:
     a, b = tmp_path / "a.yaml", tmp_path / "b.yaml"
     a.write_text("extends: b.yaml\n")

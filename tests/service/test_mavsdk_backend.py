@@ -295,6 +295,8 @@ async def test_connect_gives_up_after_the_target_timeout() -> None:
     port = free_port(socket.SOCK_DGRAM)
     with pytest.raises(LinkError, match=r"no autopilot heard on udpin://127\.0\.0\.1"):
         await MavsdkVehicle.connect(f"udpin:127.0.0.1:{port}", settings)
+    with pytest.raises(LinkError, match=r"mavsdk: no system 5 heard on udpin://"):
+        await MavsdkVehicle.connect(f"udpin:127.0.0.1:{port}", settings, sysid=5)
 
 
 # --- adapters -----------------------------------------------------------------------------

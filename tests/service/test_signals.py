@@ -96,6 +96,8 @@ def test_a_signal_while_arming_disarms_the_vehicle_before_stopping(
         fly(plan, LinkChoice(url=None, mock_autopilot=flavour, mock_builder=build), ui)
     assert ui.sent
     assert "stopped while arming: disarming" in ui.lines and "disarmed" in ui.lines, ui.lines
+    mode = {"px4": "OFFBOARD", "ardupilot": "GUIDED"}[flavour]  # as each one's GCS names it
+    assert f"streaming setpoints; entering {mode}" in ui.lines, ui.lines
     assert not mocks[0].armed
     assert not any(line.startswith("landing") for line in ui.lines)
 

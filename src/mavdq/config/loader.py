@@ -279,8 +279,10 @@ def deep_merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]
 
 
 def read_config_mapping(path: str | Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
-    """The config's mapping with ``extends: OTHER.yaml`` resolved (relative to the file):
-    a variant states only what differs, so each fact stays in one file."""
+    """The config's mapping with ``extends: OTHER.yaml`` resolved (beside the file, else
+    a shipped config of that name, as :func:`resolve_path` finds one): a variant states
+    only what differs, so each fact stays in one file, and a copy of a shipped variant, or
+    a user's ``extends: x650.yaml``, works from any folder."""
     path = Path(path)
     data = read_yaml_mapping(path)
     parent = data.pop("extends", None)
@@ -288,7 +290,7 @@ def read_config_mapping(path: str | Path, _seen: tuple[Path, ...] = ()) -> dict[
         return data
     if not isinstance(parent, str):
         raise ConfigError(f"{path}: extends: expected a config file name, got {_short(parent)}")
-    parent_path = (path.parent / parent).resolve()
+    parent_path = resolve_path(parent, "configs", beside=path.parent).resolve()
     if parent_path in _seen:
         raise ConfigError(f"{path}: extends: {parent} extends itself in a loop")
     return deep_merge(read_config_mapping(parent_path, (*_seen, path.resolve())), data)

@@ -29,6 +29,8 @@ class Target:
     """its component id, where the backend knows it (samples from others are refused)"""
     profile: str
     """``px4`` or ``ardupilot``: the autopilot profile flown"""
+    offboard_mode: str
+    """the mode mavdq flies it in: OFFBOARD, GUIDED or GUIDED_NOGPS"""
 
 
 class FlightEvents(Protocol):

@@ -185,7 +185,7 @@ class Flight:
             await backend.preflight(self)
             self._compile_from(state)
             loop.start()
-            self.ui.status(f"streaming setpoints; entering {target.profile} offboard mode")
+            self.ui.status(f"streaming setpoints; entering {target.offboard_mode}")
             self._stop_if_interrupted()
             await backend.enter_offboard(loop)
             self._stop_if_interrupted()

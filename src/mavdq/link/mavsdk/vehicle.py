@@ -166,7 +166,7 @@ class MavsdkVehicle:
                 raise LinkError(f"mavsdk: cannot open {target} ({url}): {result.name}")
             system = await _find_autopilot(sdk, settings.target_timeout_s, sysid)
             if system is None:
-                which = f"system {sysid}" if sysid is not None else "no autopilot"
+                which = f"no system {sysid}" if sysid is not None else "no autopilot"
                 raise LinkError(
                     f"mavsdk: {which} heard on {target} within {settings.target_timeout_s:g} s "
                     "(link.target_timeout_s); is the autopilot sending there?"

@@ -60,6 +60,10 @@ class ArduPilotProfile(AutopilotProfile):
     def decode_mode(self, heartbeat: ModeSource) -> str:
         return COPTER_MODES.get(heartbeat.custom_mode, f"MODE_{heartbeat.custom_mode}")
 
+    @property
+    def offboard_mode_name(self) -> str:
+        return self.settings.ardupilot.guided_mode
+
     def is_offboard_mode(self, heartbeat: ModeSource) -> bool:
         # Both take SET_ATTITUDE_TARGET: ModeGuidedNoGPS derives from ModeGuided.
         return heartbeat.custom_mode in GUIDED_MODES

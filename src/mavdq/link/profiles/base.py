@@ -109,6 +109,11 @@ class AutopilotProfile(ABC):
     def is_offboard_mode(self, heartbeat: ModeSource) -> bool:
         """True when the autopilot follows SET_ATTITUDE_TARGET from us."""
 
+    @property
+    @abstractmethod
+    def offboard_mode_name(self) -> str:
+        """The mode :meth:`enter_offboard` enters, as the autopilot's own GCS names it."""
+
     @abstractmethod
     async def enter_offboard(
         self, endpoint: MavlinkEndpoint, setpoint_stream_ready: asyncio.Event

@@ -70,6 +70,8 @@ class Px4Profile(AutopilotProfile):
             return f"AUTO.{PX4_AUTO_SUB_MODES.get(sub, f'SUB_{sub}')}"
         return name
 
+    offboard_mode_name = "OFFBOARD"
+
     def is_offboard_mode(self, heartbeat: ModeSource) -> bool:
         return self._offboard(heartbeat.custom_mode) and bool(
             heartbeat.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED

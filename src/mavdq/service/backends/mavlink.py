@@ -73,7 +73,7 @@ class MavlinkBackend:
         profile = profile_for(target.autopilot, settings, self.forced_autopilot)
         self._profile = profile
         self.tilt_compensation_by_controller = profile.tilt_compensation_by_controller
-        return Target(target.system, target.component, profile.name)
+        return Target(target.system, target.component, profile.name, profile.offboard_mode_name)
 
     async def param_problems(self, resume: bool = False) -> list[ParamProblem]:
         problems = await self.profile.check_params(self.endpoint)

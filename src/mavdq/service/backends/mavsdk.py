@@ -145,7 +145,7 @@ class MavsdkBackend:
         )
         self._vehicle = vehicle
         vehicle.require_px4()
-        return Target(vehicle.system_id, None, Px4Profile.name)
+        return Target(vehicle.system_id, None, Px4Profile.name, Px4Profile.offboard_mode_name)
 
     async def param_problems(self, resume: bool = False) -> list[ParamProblem]:
         """COM_OF_LOSS_T within ``link.px4`` bounds: the rule the PX4 profile applies
