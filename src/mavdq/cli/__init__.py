@@ -10,7 +10,8 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
-from collections.abc import Sequence
+import sys
+from collections.abc import Mapping, Sequence
 from typing import Any, NoReturn
 
 from mavdq.cli.common import run_handler
@@ -22,6 +23,9 @@ with ``set_defaults(handler=run)``; a handler returns the process exit code."""
 
 class _Parser(argparse.ArgumentParser):
     """argparse, but a mistake is one line naming it (no usage block), exit 2."""
+
+    commands: Mapping[str, argparse.ArgumentParser]
+    """the top-level parser's sub-command parsers, by name"""
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
@@ -41,7 +45,7 @@ class _Version(argparse.Action):
         parser.exit(0)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> _Parser:
     # Sub-command parsers are made by the same class (argparse's parser_class default).
     parser = _Parser(
         prog="mavdq",
@@ -51,6 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
         importlib.import_module(f"mavdq.cli.{name}").register(subparsers)
+    parser.commands = subparsers.choices
     return parser
 
 
@@ -71,5 +76,11 @@ def use_single_thread_blas() -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     use_single_thread_blas()  # a command's handler imports numpy, not this module
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    given = list(sys.argv[1:] if argv is None else argv)
+    args, extra = parser.parse_known_args(given)
+    if extra:  # named by the parser whose --help lists the options where they were given
+        before_command = given.index(extra[0]) < given.index(args.command)
+        named = parser if before_command else parser.commands[args.command]
+        named.error(f"unrecognized arguments: {' '.join(extra)}")
     return run_handler(args.handler, args)

@@ -21,7 +21,7 @@ def register(subparsers: Subparsers) -> None:
         "analyze",
         help="closed-loop poles, settling, Theorem 1's γ and discrete stability of a config",
         description="Analyse a controller config: per channel the poles of A_iH = A_i - B_i K_i, "
-        "damping, 2%% settling time, Hurwitz, filter bandwidth f, Theorem 1's γ, and the "
+        "damping, 2% settling time, Hurwitz, filter bandwidth f, Theorem 1's γ, and the "
         "spectral radius of the loop discretised at the config's rate, and the input delay "
         "the loop with its compensator tolerates (Padé).",
     )

@@ -98,12 +98,12 @@ def add_mock_options(
     parser.add_argument(
         "--realtime", action="store_true", help="fly the built-in mock at wall-clock speed"
     )
+    # None, not the mock's default, so that a real link can refuse them given at all.
     parser.add_argument(
         "--scenario",
-        default="default",
-        help="built-in mock disturbance scenario (configs/mock-x650.yaml)",
+        help="built-in mock disturbance scenario (configs/mock-x650.yaml; default: default)",
     )
-    parser.add_argument("--seed", type=int, default=0, help="built-in mock random seed")
+    parser.add_argument("--seed", type=int, help="built-in mock random seed (default 0)")
 
 
 def new_flight_folder(root: Path, name: str) -> Path:
@@ -128,6 +128,14 @@ def link_choice(args: argparse.Namespace, backend: Backend = "pymavlink") -> Lin
         raise UserError("--baud needs --connect with a serial device")
     if args.connect is not None and args.realtime:
         raise UserError("--realtime is for the built-in mock; a real link is always real time")
+    if args.connect is not None and (args.scenario is not None or args.seed is not None):
+        option = "--scenario" if args.scenario is not None else "--seed"
+        raise UserError(
+            f"{option} is for the built-in mock; over --connect the vehicle flies what it "
+            "meets (for a mock's scenario there: mavdq sim --scenario/--seed)"
+        )
+    if args.connect is None and args.sysid is not None:
+        raise UserError("--sysid needs --connect (the built-in mock is system 1)")
     signing = None
     if args.signing_key is not None:
         from mavdq.link.signing import load_secret
@@ -138,8 +146,8 @@ def link_choice(args: argparse.Namespace, backend: Backend = "pymavlink") -> Lin
         baud=args.baud,
         sysid=args.sysid,
         mock_autopilot=args.autopilot or "px4",
-        mock_scenario=args.scenario,
-        mock_seed=args.seed,
+        mock_scenario=args.scenario or "default",
+        mock_seed=args.seed or 0,
         realtime=args.realtime,
         signing=signing,
         backend=backend,

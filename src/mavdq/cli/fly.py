@@ -202,14 +202,13 @@ def _param_assignment(text: str) -> tuple[str, float]:
 def _check_options(args: argparse.Namespace) -> None:
     """Option mistakes argparse cannot see, each one line."""
     check_system_ids(args)
-    if args.sysid is not None and args.connect is None:
-        raise UserError("--sysid needs --connect (the built-in mock is system 1)")
     if args.set_param and args.backend == "mavsdk":
         raise UserError(
             "--set-param sets parameters of any type over mavdq's own link: drop "
             "--backend mavsdk, or set them on the autopilot's shell first"
         )
-    check_seed(args.seed)
+    if args.seed is not None:
+        check_seed(args.seed)
 
 
 def _check_outputs(log_dir: Path, report: Path | None) -> None:

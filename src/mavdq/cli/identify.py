@@ -131,6 +131,8 @@ def run(args: argparse.Namespace) -> int:
     channels = parse_channels(args.channels)
     if args.out is not None:
         check_out_file(args.out)
+    if args.min_vaf is not None and not 0.0 <= args.min_vaf <= 100.0:
+        raise UserError(f"--min-vaf {args.min_vaf:g}: expected a percentage, 0 to 100")
     options = FitOptions() if args.min_vaf is None else FitOptions(min_vaf_percent=args.min_vaf)
     base = resolve_path(args.config)
     base_config = load_controller_config(base)
@@ -169,7 +171,8 @@ def _fly_identification(
     from mavdq.link.connection import parse_connection
 
     check_system_ids(args)
-    check_seed(args.seed)
+    if args.seed is not None:
+        check_seed(args.seed)
     link = link_choice(args)
     builtin = args.connect is None
     ui = ConsoleUi(args.quiet)

@@ -67,7 +67,10 @@ def register(subparsers: Subparsers) -> None:
     )
     parser.add_argument("config", help="controller config, e.g. configs/x650.yaml, or x650")
     parser.add_argument(
-        "--out", type=Path, metavar="NEW.yaml", help="write the tuned config here (else: print)"
+        "--out",
+        type=Path,
+        metavar="NEW.yaml",
+        help="write the tuned config here (without it only the tables are printed)",
     )
     parser.add_argument("--name", help="the tuned config's name (default: the input's)")
     design = parser.add_argument_group("nominal gains K_i")

@@ -216,7 +216,7 @@ class MavsdkBackend:
         health flags (:meth:`estimate_missing`) are the gate here."""
         events.status(
             "preflight: MAVSDK's health flags gate the flight "
-            "(mavdq preflight needs --backend pymavlink)"
+            "(mavdq's own checks: fly with the default --backend pymavlink, or mavdq preflight)"
         )
 
     # --- flying -------------------------------------------------------------------------
