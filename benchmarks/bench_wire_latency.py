@@ -29,6 +29,15 @@ is measured the same way, from the same place:
   runs the clients in turn N times and pools the rounds: on a shared machine the load
   moves between runs, and the per-round ratios show how much.
 
+What mavdq's share is made of, on a shared 2-core VM: every part of the tick runs 4-7
+times slower than back to back, after the 10 ms the process slept (bench_controller.py's
+``after idle``). Timed inside one flight there (p50, µs): state assembly 10, grid and
+mode checks 6, reference with the geofence 30, vehicle state 8, controller 54, encode
+and send 60. Tried, and not worth their cost there: the control modules compiled with
+mypyc (warm tick 8.0 → 2.9 µs, after idle only 40 → 27 µs, and no change on the wire
+beyond the spread between runs); a warm-up pass of the controller just before the tick
+(gone after 0.5 ms of sleep); spinning instead of sleeping before it (slower).
+
 Run: ``python benchmarks/bench_wire_latency.py [--seconds 30] [--rounds 1]
 [--clients mavdq bare mavsdk compute]``.
 """
