@@ -316,6 +316,11 @@ OPTION_CASES: list[tuple[str, list[str], tuple[str, ...]]] = [
     ("identify: sysid without connect", ["identify", "--sysid", "3"], ("--sysid needs --connect",)),
     ("identify: min-vaf over 100", ["identify", "--min-vaf", "150"], ("--min-vaf 150: expected",)),
     ("identify: min-vaf below 0", ["identify", "--min-vaf", "-5"], ("--min-vaf -5: expected",)),
+    (
+        "fly: a torque-level config over a link",
+        [*FLY, "--config", "paper-table1", "--connect", "udpin:127.0.0.1:9"],
+        ("input: torque flies only on the built-in mock",),
+    ),
     ("fly: mavsdk on the mock", [*FLY, "--backend", "mavsdk"], ("--backend mavsdk needs",)),
     ("fly: bad backend", [*FLY, "--backend", "mavros"], ("invalid choice: 'mavros'",)),
     ("analyze: no config", ["analyze"], ("required: config",)),
@@ -346,6 +351,11 @@ OPTION_CASES: list[tuple[str, list[str], tuple[str, ...]]] = [
         ("--sysid 300",),
     ),
     ("preflight: bad connect", ["preflight", "--connect", "COM3"], ("connection 'COM3'",)),
+    (
+        "preflight: MAVSDK's form of a link",
+        ["preflight", "--connect", "udp://:14540"],
+        ("that is MAVSDK's form; mavdq takes pymavlink's: udpin:0.0.0.0:14540",),
+    ),
     (
         "preflight: baud on udp",
         ["preflight", "--connect", "udpin:127.0.0.1:9", "--baud", "57600"],

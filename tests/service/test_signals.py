@@ -146,6 +146,21 @@ def test_a_signal_the_process_ignores_leaves_the_mission_flying(
     assert outcome.report["passed"], outcome.report
 
 
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_a_signal_ends_the_mission_and_the_hold_and_landing_after_it_are_not_judged(
+    tmp_path: Path, flavour: str
+) -> None:
+    """Ctrl-C in the hover's steady window: the errors it was flown with are judged up
+    to the signal, not the hold, nor the descent before the autopilot's HEARTBEAT shows
+    LAND (ArduPilot's comes up to a second late; 0.455 m of false height error)."""
+    ui = SignalAt("flying hover", signal.SIGINT, after_s=22.0)
+    plan = dataclasses.replace(_plan(tmp_path), set_params=True)
+    outcome = fly(plan, LinkChoice(url=None, mock_autopilot=flavour), ui)
+    assert outcome.report["failsafes"] == ["SIGINT: holding, then landing"]
+    assert outcome.report["criteria_missed"] == ["mission not completed"], outcome.report
+    assert 21.9 < outcome.report["duration_s"] < 22.1  # flown to the signal, not beyond
+
+
 def test_a_signal_during_the_landing_changes_nothing_and_the_flight_reports(
     tmp_path: Path,
 ) -> None:

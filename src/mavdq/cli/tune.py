@@ -371,6 +371,12 @@ def _design_channels(
                 f"{multiple:g} x {1000 * delay:.0f} ms = {1000 * delay * multiple:.0f} ms{budget}"
                 f"{lowered} (best {1000 * best[1]:.0f} ms at f = {best[0]:g}): lower the "
                 "channel's bandwidth, or --delay-multiple"
+                + (
+                    ""
+                    if config.input == "rate"
+                    else f"; {1000 * delay:.0f} ms is a rate loop's delay, a torque-level "
+                    "loop's own is --delay (e.g. one period of its rate)"
+                )
             )
         designs[ch] = ChannelDesign(
             channel=ch,

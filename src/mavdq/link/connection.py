@@ -87,12 +87,28 @@ def _baud(url: str, text: str | None, baud: int | None) -> int:
     return baud
 
 
+def _pymavlink_form(mavsdk_url: str) -> str:
+    """``udpin://HOST:PORT`` (``udp://:PORT``, ``udpout://``, ``tcp://``,
+    ``serial:///dev/X:BAUD``) as mavdq writes it, for the hint."""
+    scheme, _, rest = mavsdk_url.partition("://")
+    host, colon, port = rest.rpartition(":")
+    if scheme in ("udp", "udpin"):
+        return f"udpin:{host or '0.0.0.0'}:{port}"
+    if scheme in ("udpout", "tcp"):
+        return f"{scheme}:{host}:{port}"
+    if scheme == "serial":
+        return f"{host},{port}" if colon else rest
+    return f"{scheme}:{rest}"
+
+
 def parse_connection(url: str, baud: int | None = None) -> ConnectionSpec:
     """Parse a connection string; ``baud`` (from ``--baud``) applies to serial devices."""
     text = url.strip()
     if not text:
         raise _bad(url, "empty")
     scheme, sep, rest = text.partition(":")
+    if sep and rest.startswith("//"):
+        raise _bad(url, f"that is MAVSDK's form; mavdq takes pymavlink's: {_pymavlink_form(text)}")
     if baud is not None and sep and scheme in ("udpin", "udp", "udpout", "tcp"):
         raise UserError(f"--baud {baud} is for a serial device; {url!r} is a {scheme} link")
     if sep and scheme in ("udpin", "udp"):  # pymavlink reads plain udp: as udpin

@@ -537,7 +537,12 @@ class Flight:
             recorder.observe_truth(true)
             recorder(tick)
             reference = tick.reference
-            if reference is None:
+            if reference is None or self._abort.is_set() or self._land_now.is_set():
+                # After a signal or a landing failsafe the mission is over: the hold and
+                # the hand-over that follow are the flight's end, not the mission's, and
+                # are neither judged against its windows nor flown time (flight.csv keeps
+                # their rows). A landing the autopilot confirms only after a HEARTBEAT
+                # (ArduPilot, MAVSDK) would otherwise put its descent in a steady window.
                 return
             self.flown_to = tick.mission_t
             # A late tick has no new sample: the held one against this tick's reference

@@ -26,7 +26,7 @@ from mavdq.control.types import Setpoint, TorqueSetpoint
 from mavdq.errors import UserError
 from mavdq.link import LinkError, MavlinkCodec, MavlinkEndpoint, SigningKey, TlogWriter, connect
 from mavdq.link.transport import Transport
-from mavdq.service.backends.mavlink import MavlinkBackend
+from mavdq.service.backends.mavlink import MavlinkBackend, torque_over_mavlink
 from mavdq.service.flight import Flight, FlightOutcome, FlightPlan, FlightUi
 from mavdq.service.report import json_ready
 from mavdq.service.truth import TrueState
@@ -88,6 +88,8 @@ def write_report(outcome: FlightOutcome, extra_path: Path | None) -> None:
 def check_link(plan: FlightPlan, link: LinkChoice) -> None:
     """Refuse, before anything opens, what the chosen backend cannot fly (one line)."""
     if link.backend != "mavsdk":
+        if link.url is not None and plan.config.input == "torque":
+            raise UserError(torque_over_mavlink(plan.config_path))
         return
     from mavdq.service.backends.mavsdk import backend_refusal
 

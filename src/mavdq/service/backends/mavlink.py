@@ -27,6 +27,14 @@ from mavdq.service.rate_watch import RateWatch
 from mavdq.service.state import StateAssembler
 
 
+def torque_over_mavlink(config_path: str) -> str:
+    """Why a torque-level config cannot fly over MAVLink (one line)."""
+    return (
+        f"{config_path}: input: torque flies only on the built-in mock's in-process torque "
+        "input; use a rate-level config over MAVLink"
+    )
+
+
 class MavlinkBackend:
     """A flight over one :class:`MavlinkEndpoint`.
 
@@ -90,10 +98,7 @@ class MavlinkBackend:
     def setpoint_sink(self) -> SetpointSink:
         if self.config.input == "torque":
             if self.torque_sink is None:
-                raise UserError(
-                    f"{self.config_path}: input: torque flies only on the built-in mock's "
-                    "in-process torque input; use a rate-level config over MAVLink"
-                )
+                raise UserError(torque_over_mavlink(self.config_path))
             return self.torque_sink
         endpoint = self.endpoint
         encode = self.profile.encode_rate_setpoint
