@@ -266,6 +266,10 @@ def test_a_tlog_alone_gives_the_same_models(flown: Path, identified: Path, tmp_p
     for ch in ("x", "y", "yaw"):
         assert from_tlog[ch]["tau"] == pytest.approx(from_csv[ch]["tau"], rel=0.02)
     assert from_tlog["z"]["hover_thrust"] == pytest.approx(from_csv["z"]["hover_thrust"], rel=0.01)
+    # the file itself, as a user may name it: the same fit
+    by_file = tmp_path / "from-the-file.yaml"
+    assert main(["identify", "--log", str(only / "flight.tlog"), "--out", str(by_file)]) == 0
+    assert _model(by_file) == from_tlog
 
 
 def _coarse_clock_copy(flown: Path, folder: Path, *, tlog: bool) -> Path:
@@ -323,6 +327,9 @@ def test_a_folder_without_a_log_is_one_line(
     _one_line_error(capsys, "no flight.csv or flight.tlog")
     assert main(["identify", "--log", str(tmp_path / "nowhere")]) == 2
     _one_line_error(capsys, "no such flight folder")
+    (tmp_path / "notes.txt").write_text("x")
+    assert main(["identify", "--log", str(tmp_path / "notes.txt")]) == 2
+    _one_line_error(capsys, "is not a flight folder, its flight.csv or a .tlog")
 
 
 def test_a_truncated_tlog_is_one_line(

@@ -120,9 +120,19 @@ class CoarseClock(UserError):
 
 
 def load_flight(folder: Path) -> FlightSeries:
-    """``folder``'s flight.csv, else its flight.tlog; UserError naming what is wrong."""
+    """``folder``'s flight.csv, else its flight.tlog; UserError naming what is wrong. A
+    path to a flight's ``flight.csv`` is its folder; a path to any ``.tlog`` is that tlog."""
+    if folder.is_file() and folder.suffix == ".tlog":
+        return _from_tlog(folder)
+    if folder.is_file() and folder.name == "flight.csv":
+        folder = folder.parent
     if not folder.is_dir():
-        raise UserError(f"{folder}: no such flight folder")
+        what = (
+            "is not a flight folder, its flight.csv or a .tlog"
+            if folder.exists()
+            else ("no such flight folder")
+        )
+        raise UserError(f"{folder}: {what}")
     csv_path = folder / "flight.csv"
     tlog_path = folder / "flight.tlog"
     if csv_path.is_file():
