@@ -21,7 +21,12 @@ from mavdq.config.schema import ControllerConfig
 from mavdq.model import CHANNELS, channel_models
 from mavdq.model.channel_model import ChannelName
 from mavdq.tune import design
-from mavdq.tune.write import HEADER_END, edit_lines, format_number, write_config
+from mavdq.tune.write import (
+    HEADER_END_REGENERATED,
+    edit_lines,
+    format_number,
+    write_config,
+)
 
 REPO = Path(__file__).resolve().parents[2]
 X650 = REPO / "configs" / "x650.yaml"
@@ -167,9 +172,12 @@ def test_only_the_gain_lines_change_and_every_comment_stays(tuned: tuple[Path, s
     new = ("# X650-class quadrotor" + body).splitlines()
     assert len(old) == len(new)
     changed = [(a, b) for a, b in zip(old, new, strict=True) if a != b]
-    assert changed and all(a.strip().split(":")[0] in ("K", "f") for a, _ in changed)
+    assert changed and all(a.strip().split(":")[0] in ("K", "f", "name") for a, _ in changed)
+    # named after its file, as identify names its config: a report says which one flew
+    assert ("name: x650", "name: x650-tuned") in changed
     original = yaml.safe_load(X650.read_text())
     written = yaml.safe_load(text)
+    assert written.pop("name") == "x650-tuned" and original.pop("name") == "x650"
     for ch in CHANNELS:
         for key in ("K", "f"):
             written["channels"][ch].pop(key)
@@ -384,7 +392,9 @@ def test_a_config_without_its_gains_on_lines_is_regenerated_whole(tmp_path: Path
     assert config.channels.x.K == [1.0, 2.0, 3.0, 1.5] and config.channels.x.f == 2.0
     assert config.channels.z.K == [1.631, 0.8155]  # the variant's own, kept
     assert out.read_text().startswith("# a header\n# Regenerated from the resolved config")
-    assert f"{HEADER_END}\nname: paper-table1-kz-redesigned\n" in out.read_text()
+    # and no claim that the input's comments were kept
+    assert f"{HEADER_END_REGENERATED}\nname: paper-table1-kz-redesigned\n" in out.read_text()
+    assert "comments included" not in out.read_text()
 
 
 def test_an_extends_path_follows_the_written_file(tmp_path: Path) -> None:
@@ -516,3 +526,26 @@ def test_out_that_is_a_folder_is_refused_before_anything_is_written(
     assert main(["tune", "x650", "--out", str(folder)]) == 2
     assert "that is a folder; give the config file to write" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == [folder] and not any(folder.iterdir())
+
+
+def test_a_users_config_that_extends_a_shipped_one_is_tuned_into_another_folder(
+    tmp_path: Path,
+) -> None:
+    """``extends: x650.yaml`` names the shipped config (nothing of that name beside it):
+    edited in place, the tuned copy keeps that name, which resolves from its own folder
+    too; tuned, it is named after its file and its header says every option the design
+    used, delays included."""
+    mine = tmp_path / "mine.yaml"
+    mine.write_text("extends: x650.yaml\nname: mine\nchannels:\n  z:\n    K: [0.3, 0.2]\n")
+    (tmp_path / "elsewhere").mkdir()
+    edited = tmp_path / "elsewhere" / "z-only.yaml"
+    written = write_config(mine, edited, {("channels", "z", "K"): [0.33, 0.28]}, ["K_z"])
+    assert written.how == "edited"
+    assert yaml.safe_load(edited.read_text())["extends"] == "x650.yaml"
+    assert load_controller_config(edited).channels.z.K == [0.33, 0.28]
+    out = tmp_path / "elsewhere" / "mine-tuned.yaml"
+    code, stdout = _tune(str(mine), *COARSE, "--delay", "0.05", "--out", str(out))
+    assert code == 0, stdout
+    assert load_controller_config(out).name == "mine-tuned"
+    header = out.read_text().split("\n# The values above")[0]
+    assert "--delay 0.05 --delay-multiple 3 --yaw-delay-multiple 2" in header, header

@@ -72,7 +72,7 @@ def register(subparsers: Subparsers) -> None:
         metavar="NEW.yaml",
         help="write the tuned config here (without it only the tables are printed)",
     )
-    parser.add_argument("--name", help="the tuned config's name (default: the input's)")
+    parser.add_argument("--name", help="the tuned config's name (default: --out's file name)")
     design = parser.add_argument_group("nominal gains K_i")
     design.add_argument("--method", choices=("place", "lqr"), default="place")
     design.add_argument(
@@ -681,6 +681,16 @@ def _header(source: str, args: argparse.Namespace, tuning: Tuning) -> list[str]:
             how += f" --{flag.replace('_', '-')} {value}"
     if args.fo_noise_max is not None:
         how += f" --fo-noise-max {args.fo_noise_max:g}"
+    for option, number in (
+        ("--delay", args.delay),
+        ("--delay-multiple", args.delay_multiple),
+        ("--yaw-delay", args.yaw_delay),
+        ("--yaw-delay-multiple", args.yaw_delay_multiple),
+    ):
+        if number is not None:
+            how += f" {option} {number:g}"
+    if args.name is not None:
+        how += f" --name {args.name}"
     lines = [
         f"Tuned by `mavdq tune {source} {how}` (mavdq {version('mavdq')}): f searched on "
         f"{args.f_grid} rad/s for the delay margin each line names:",
@@ -708,6 +718,7 @@ def _header(source: str, args: argparse.Namespace, tuning: Tuning) -> list[str]:
 
 
 def _values(args: argparse.Namespace, tuning: Tuning) -> dict[tuple[str, ...], Any]:
+    from mavdq.config.loader import read_yaml_mapping, resolve_path
     from mavdq.tune.design import CASCADE_KEYS
 
     values: dict[tuple[str, ...], Any] = {}
@@ -723,6 +734,9 @@ def _values(args: argparse.Namespace, tuning: Tuning) -> dict[tuple[str, ...], A
                 values[("cascade", key)] = new[key]
     if args.name is not None:
         values[("name",)] = args.name
+    elif args.out is not None and "name" in read_yaml_mapping(resolve_path(args.config)):
+        # as identify names its config: a flight's report then says which one flew
+        values[("name",)] = args.out.stem
     return values
 
 

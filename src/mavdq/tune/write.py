@@ -34,6 +34,8 @@ Value = float | Sequence[float] | str
 HEADER_END = "# The values above were changed; the rest, comments included, is the input config's."
 """the last line of the header :func:`write_config` puts on top: a config tuned again gets a
 new header, not a second one"""
+HEADER_END_REGENERATED = "# The values above were changed; the rest is the input's, resolved."
+"""the same, above a config regenerated from the resolved mapping (its comments are gone)"""
 
 _KEY_LINE = re.compile(r"^(?P<indent> *)(?P<key>[A-Za-z_][\w-]*)[ \t]*:(?P<rest>.*)$")
 
@@ -123,7 +125,7 @@ def _without_header(text: str) -> str:
     for i, line in enumerate(lines):
         if not line.startswith("#"):
             break
-        if line.rstrip("\r\n") == HEADER_END:
+        if line.rstrip("\r\n") in (HEADER_END, HEADER_END_REGENERATED):
             return "".join(lines[i + 1 :])
     return text
 
@@ -162,14 +164,15 @@ def write_config(
     """Write ``source`` with ``values`` (path → number, vector or string) to ``out``.
 
     ``header``: comment lines (without ``#``) put on top, saying where the numbers came
-    from, in place of an earlier tune's. An ``extends:`` path is rewritten relative to
-    ``out``'s folder.
+    from, in place of an earlier tune's. An ``extends:`` path of a file beside ``source``
+    is rewritten relative to ``out``'s folder; one that names a shipped config is kept, as
+    it resolves from any folder (:func:`~mavdq.config.loader.read_config_mapping`).
     """
     text = _without_header(source.read_text(encoding="utf-8"))
     raw = read_yaml_mapping(source)
     values = dict(values)
     parent = raw.get("extends")
-    if isinstance(parent, str):
+    if isinstance(parent, str) and (source.parent / parent).exists():
         target = (source.parent / parent).resolve()
         values[("extends",)] = os.path.relpath(target, out.resolve().parent)
     edited, found = edit_lines(text, values)
@@ -200,5 +203,5 @@ def write_config(
         "# Regenerated from the resolved config (extends: merged), as its gains were not each\n"
         "# on a line of their own: the input's comments are not kept.\n"
     )
-    out.write_text(comment + note + HEADER_END + "\n" + dumped, encoding="utf-8")
+    out.write_text(comment + note + HEADER_END_REGENERATED + "\n" + dumped, encoding="utf-8")
     return Written(out, "regenerated")
