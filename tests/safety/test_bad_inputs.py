@@ -324,7 +324,16 @@ OPTION_CASES: list[tuple[str, list[str], tuple[str, ...]]] = [
     ("fly: mavsdk on the mock", [*FLY, "--backend", "mavsdk"], ("--backend mavsdk needs",)),
     ("fly: bad backend", [*FLY, "--backend", "mavros"], ("invalid choice: 'mavros'",)),
     ("analyze: no config", ["analyze"], ("required: config",)),
-    ("analyze: a mission", ["analyze", str(HOVER)], ("input: missing required key",)),
+    (
+        "analyze: a mission",
+        ["analyze", str(HOVER)],
+        ("input: missing required key", "this is a mission (mavdq fly MISSION)"),
+    ),
+    (
+        "analyze: the mock's plant config",
+        ["analyze", "mock-x650"],
+        ("this is the mock's plant and scenarios (mavdq sim --config)",),
+    ),
     ("sim: bad autopilot", ["sim", "--autopilot", "inav"], ("invalid choice: 'inav'",)),
     ("sim: negative speed", ["sim", "--speed", "-1"], ("--speed -1.0: expected a positive",)),
     ("sim: infinite speed", ["sim", "--speed", "inf"], ("--speed inf: expected a positive",)),

@@ -296,6 +296,22 @@ def read_config_mapping(path: str | Path, _seen: tuple[Path, ...] = ()) -> dict[
     return deep_merge(read_config_mapping(parent_path, (*_seen, path.resolve())), data)
 
 
+_OTHER_KINDS = (
+    ("phases", "a mission (mavdq fly MISSION)"),
+    ("plant", "the mock's plant and scenarios (mavdq sim --config)"),
+    ("preflight", "preflight settings (mavdq preflight --preflight-config)"),
+    ("common", "the mock autopilot's settings (mavdq sim --autopilot-config)"),
+)
+
+
+def _other_kind(data: dict[str, Any]) -> str:
+    """What a file that is no controller config looks like instead, for its error."""
+    for key, kind in _OTHER_KINDS:
+        if key in data:
+            return f"; this is {kind}, not a controller config"
+    return ""
+
+
 def load_controller_config(path: str | Path) -> ControllerConfig:
     """Parse, validate and check a controller config (DESIGN §5)."""
     data = read_config_mapping(path)
@@ -305,6 +321,7 @@ def load_controller_config(path: str | Path) -> ControllerConfig:
             f"{path}: input: expected 'rate' or 'torque' (DESIGN §2), got {_short(level)}"
             if "input" in data
             else f"{path}: input: missing required key; expected 'rate' or 'torque'"
+            + _other_kind(data)
         )
     try:
         config = _ADAPTER.validate_python(data)
