@@ -127,12 +127,9 @@ def load_flight(folder: Path) -> FlightSeries:
     if folder.is_file() and folder.name == "flight.csv":
         folder = folder.parent
     if not folder.is_dir():
-        what = (
-            "is not a flight folder, its flight.csv or a .tlog"
-            if folder.exists()
-            else ("no such flight folder")
-        )
-        raise UserError(f"{folder}: {what}")
+        if folder.exists():
+            raise UserError(f"{folder}: is not a flight folder, its flight.csv or a .tlog")
+        raise UserError(f"{folder}: no such flight folder")
     csv_path = folder / "flight.csv"
     tlog_path = folder / "flight.tlog"
     if csv_path.is_file():
