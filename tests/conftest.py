@@ -11,6 +11,15 @@ from mavdq.cli import use_single_thread_blas
 # this process, in every worker and in every subprocess a test starts.
 use_single_thread_blas()
 
+import signal
+
+# The tests send Ctrl-C as an operator would, to this process and to the `mavdq` processes
+# they start. A suite started in the background of a script inherits SIGINT ignored, which
+# mavdq honours (a background job keeps its SIGINT ignored: tests/service/test_signals.py);
+# here it is Python's own handler again, which every subprocess then gets as the default.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
 import copy
 from collections.abc import Callable
 from pathlib import Path
