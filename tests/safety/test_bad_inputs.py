@@ -339,6 +339,11 @@ OPTION_CASES: list[tuple[str, list[str], tuple[str, ...]]] = [
     ("sim: infinite speed", ["sim", "--speed", "inf"], ("--speed inf: expected a positive",)),
     ("sim: negative seed", ["sim", "--seed", "-2"], ("--seed -2",)),
     ("sim: bad local port", ["sim", "--local-port", "70000"], ("--local-port 70000",)),
+    (
+        "sim: local port with udpin",
+        ["sim", "--listen", "udpin:127.0.0.1:14550", "--local-port", "5000"],
+        ("--local-port is for a udpout link, not udpin:127.0.0.1:14550",),
+    ),
     ("sim: bad listen", ["sim", "--listen", "serial:/dev/x"], ("--listen 'serial:/dev/x'",)),
     ("sim: listen port", ["sim", "--listen", "tcp:127.0.0.1:abc"], ("port 'abc'",)),
     ("sim: unknown scenario", ["sim", "--scenario", "hurricane"], ("no scenario 'hurricane'",)),

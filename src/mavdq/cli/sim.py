@@ -89,6 +89,11 @@ def run(args: argparse.Namespace) -> int:
     autopilot_config = resolve_path(args.autopilot_config)
     read_yaml_mapping(plant_config)  # missing, binary or broken files: one line each
     endpoint = parse_listen_address(args.listen or DEFAULT_URLS[args.autopilot])
+    if args.local_port and endpoint.kind != "udpout":
+        raise UserError(
+            f"--local-port is for a udpout link, not {endpoint}: a {endpoint.kind} link's "
+            "own port is in --listen"
+        )
     signing = None
     if args.signing_key is not None:
         from mavdq.link.signing import load_secret, signing_timestamp
