@@ -670,6 +670,16 @@ def _print_cascade(
 # --- writing -----------------------------------------------------------------------------------
 
 
+def _delay_options(args: argparse.Namespace) -> tuple[tuple[str, float | None], ...]:
+    """The delay rule's options and their values (None: not given)."""
+    return (
+        ("--delay", args.delay),
+        ("--delay-multiple", args.delay_multiple),
+        ("--yaw-delay", args.yaw_delay),
+        ("--yaw-delay-multiple", args.yaw_delay_multiple),
+    )
+
+
 def _header(source: str, args: argparse.Namespace, tuning: Tuning) -> list[str]:
     from importlib.metadata import version
 
@@ -681,12 +691,7 @@ def _header(source: str, args: argparse.Namespace, tuning: Tuning) -> list[str]:
             how += f" --{flag.replace('_', '-')} {value}"
     if args.fo_noise_max is not None:
         how += f" --fo-noise-max {args.fo_noise_max:g}"
-    for option, number in (
-        ("--delay", args.delay),
-        ("--delay-multiple", args.delay_multiple),
-        ("--yaw-delay", args.yaw_delay),
-        ("--yaw-delay-multiple", args.yaw_delay_multiple),
-    ):
+    for option, number in _delay_options(args):
         if number is not None:
             how += f" {option} {number:g}"
     if args.name is not None:
@@ -748,12 +753,7 @@ def run(args: argparse.Namespace) -> int:
 
     source = resolve_path(args.config)
     config = load_controller_config(source)
-    for option, value in (
-        ("--delay", args.delay),
-        ("--delay-multiple", args.delay_multiple),
-        ("--yaw-delay", args.yaw_delay),
-        ("--yaw-delay-multiple", args.yaw_delay_multiple),
-    ):
+    for option, value in _delay_options(args):
         if value is not None:
             parse_number(option, repr(value))
     grid = parse_grid(args.f_grid)
