@@ -384,6 +384,10 @@ def test_a_log_whose_excitation_aborted_is_refused_as_the_live_run_refused_it(
     assert main([*live, "--log", str(folder), "--out", str(out)]) == 1
     assert "x: refused: excitation aborted (tilt" in capsys.readouterr().out
     assert not out.exists()
+    # named by its flight.csv, the same flight, the same refusal
+    assert main([*live, "--log", str(folder / "flight.csv"), "--out", str(out)]) == 1
+    assert "x: refused: excitation aborted (tilt" in capsys.readouterr().out
+    assert not out.exists()
 
 
 def test_out_that_is_a_folder_is_refused_before_the_flight(

@@ -53,3 +53,22 @@ def test_an_extends_path_is_rewritten_for_the_folder_the_config_goes_to(tmp_path
         config.channels.z.model.hover_thrust
         == load_controller_config(X650).channels.z.model.hover_thrust
     )
+
+
+def test_an_extends_that_names_a_shipped_config_is_kept(tmp_path: Path) -> None:
+    """``extends: x650.yaml`` with no such file beside it names the shipped config, which
+    resolves from the written file's folder too: rewritten as a path, it named nothing."""
+    (tmp_path / "mine").mkdir()
+    variant = tmp_path / "mine" / "variant.yaml"
+    variant.write_text(
+        "extends: x650.yaml\n"
+        "name: variant\n"
+        "channels:\n"
+        "  x:\n"
+        "    model: {a0: 0.0, a1: 0.0, b1: 9.81, tau: 0.06}\n"
+    )
+    out = tmp_path / "elsewhere" / "fitted.yaml"
+    out.parent.mkdir()
+    out.write_text(config_text(variant, FITTED, "# fitted\n", out))
+    assert yaml.safe_load(out.read_text())["extends"] == "x650.yaml"
+    assert load_controller_config(out).channels.x.model.tau == 0.0405

@@ -371,6 +371,11 @@ OPTION_CASES: list[tuple[str, list[str], tuple[str, ...]]] = [
         ("that is MAVSDK's form; mavdq takes pymavlink's: udpin:0.0.0.0:14540",),
     ),
     (
+        "preflight: MAVSDK's form of a TCP server",
+        ["preflight", "--connect", "tcpin://0.0.0.0:5760"],
+        ("tcp:HOST:PORT (mavdq connects to a TCP server; it does not listen on TCP)",),
+    ),
+    (
         "preflight: baud on udp",
         ["preflight", "--connect", "udpin:127.0.0.1:9", "--baud", "57600"],
         ("--baud 57600 is for a serial device",),

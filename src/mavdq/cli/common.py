@@ -146,8 +146,8 @@ def link_choice(args: argparse.Namespace, backend: Backend = "pymavlink") -> Lin
         baud=args.baud,
         sysid=args.sysid,
         mock_autopilot=args.autopilot or "px4",
-        mock_scenario=args.scenario or "default",
-        mock_seed=args.seed or 0,
+        mock_scenario="default" if args.scenario is None else args.scenario,
+        mock_seed=0 if args.seed is None else args.seed,
         realtime=args.realtime,
         signing=signing,
         backend=backend,
@@ -156,12 +156,21 @@ def link_choice(args: argparse.Namespace, backend: Backend = "pymavlink") -> Lin
     )
 
 
-def check_creatable(option: str, path: Path) -> None:
+def check_creatable(option: str, path: Path, *, in_place: bool = False) -> None:
     """``path`` can be made later: its nearest existing ancestor is a folder a file can be
     made in. Tried, not only read from the mode bits: root passes every ``os.access``
-    test, and a read-only mount, ``chattr +i`` or /proc still refuse the write."""
+    test, and a read-only mount, ``chattr +i`` or /proc still refuse the write.
+    ``in_place``: a file that exists is overwritten where it is (its folder need not take
+    new files), so it is the file that is tried."""
     import tempfile
 
+    if in_place and path.is_file():
+        try:
+            with path.open("a"):
+                pass
+        except OSError as exc:
+            raise UserError(f"{option} {path}: cannot be written ({exc.strerror})") from None
+        return
     ancestor = path.parent
     while not ancestor.exists() and ancestor != ancestor.parent:
         ancestor = ancestor.parent

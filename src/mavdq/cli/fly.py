@@ -216,7 +216,7 @@ def _check_outputs(log_dir: Path, report: Path | None) -> None:
     if report is not None:
         if report.is_dir():
             raise UserError(f"--report {report}: is a folder; expected a file name, e.g. out.json")
-        check_creatable("--report", report)
+        check_creatable("--report", report, in_place=True)
     check_creatable("--log-dir", log_dir)
 
 

@@ -57,7 +57,9 @@ def register(subparsers: Subparsers) -> None:
         "held-out last 30 %; write a config with them.",
     )
     parser.add_argument(
-        "--log", metavar="FLIGHT_DIR", help="fit this flight folder instead of flying"
+        "--log",
+        metavar="FLIGHT",
+        help="fit this flight instead of flying: its folder, its flight.csv or a .tlog",
     )
     parser.add_argument(
         "--config",
@@ -156,6 +158,8 @@ def run(args: argparse.Namespace) -> int:
     if not (series["sp_thrust"] == series["sp_thrust"]).any():
         raise UserError(f"{series.source}: no rate-level setpoints (a torque-level flight?)")
     fits = identify_flight(series, channels, options)
+    if excited is None and folder.is_file():  # its flight.csv or a .tlog: its folder's record
+        folder = folder.parent
     record = _excitation_record(excited) if excited is not None else _recorded_excitation(folder)
     if record is not None:
         fits = _unfinished_refused(fits, record)

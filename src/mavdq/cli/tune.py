@@ -72,7 +72,11 @@ def register(subparsers: Subparsers) -> None:
         metavar="NEW.yaml",
         help="write the tuned config here (without it only the tables are printed)",
     )
-    parser.add_argument("--name", help="the tuned config's name (default: --out's file name)")
+    parser.add_argument(
+        "--name",
+        help="the tuned config's name (default: --out's file name, where the input has a "
+        "name: line of its own; else the name it inherits)",
+    )
     design = parser.add_argument_group("nominal gains K_i")
     design.add_argument("--method", choices=("place", "lqr"), default="place")
     design.add_argument(

@@ -91,12 +91,13 @@ def config_text(base: Path, values: ModelValues, comments: str, out: Path) -> st
     """The new config for ``out``: ``base``'s own text with the values replaced where it
     spells the models out (and checked: parsed again, it must be ``base`` with exactly
     those values changed), else its resolved mapping (``extends:`` merged) written out
-    in full. An ``extends:`` path is rewritten relative to ``out``'s folder."""
+    in full. An ``extends:`` path of a file beside ``base`` is rewritten relative to
+    ``out``'s folder; one naming a shipped config is kept (it resolves from any folder)."""
     text = base.read_text(encoding="utf-8")
     raw = read_yaml_mapping(base)
     expected = copy.deepcopy(raw)
     parent = raw.get("extends")
-    if isinstance(parent, str):
+    if isinstance(parent, str) and (base.parent / parent).exists():
         moved = os.path.relpath((base.parent / parent).resolve(), out.resolve().parent)
         expected["extends"] = moved
         text, found = edit_lines(text, {("extends",): moved})

@@ -94,10 +94,12 @@ def _pymavlink_form(mavsdk_url: str) -> str:
     host, colon, port = rest.rpartition(":")
     if scheme in ("udp", "udpin"):
         return f"udpin:{host or '0.0.0.0'}:{port}"
-    if scheme in ("udpout", "tcp"):
-        return f"{scheme}:{host}:{port}"
+    if scheme == "tcpin" or (scheme == "tcp" and not host):
+        return "tcp:HOST:PORT (mavdq connects to a TCP server; it does not listen on TCP)"
+    if scheme in ("udpout", "tcp", "tcpout"):
+        return f"{'udpout' if scheme == 'udpout' else 'tcp'}:{host}:{port}"
     if scheme == "serial":
-        return f"{host},{port}" if colon else rest
+        return f"{host},{port}" if colon else f"{rest},BAUD"
     return f"{scheme}:{rest}"
 
 
