@@ -136,6 +136,8 @@ def link_choice(args: argparse.Namespace, backend: Backend = "pymavlink") -> Lin
         )
     if args.connect is None and args.sysid is not None:
         raise UserError("--sysid needs --connect (the built-in mock is system 1)")
+    if args.seed is not None:
+        check_seed(args.seed)
     signing = None
     if args.signing_key is not None:
         from mavdq.link.signing import load_secret

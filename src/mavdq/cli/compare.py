@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import os
 import sys
 from datetime import UTC, datetime
 from pathlib import Path
@@ -209,6 +208,7 @@ def _out_dir(args: argparse.Namespace) -> tuple[Path, list[Path]]:
     folders made for it here, deepest first; never one that holds a campaign already (its
     files would be overwritten, by a stopped run's few rows too)."""
     from mavdq.campaign import files
+    from mavdq.cli.common import check_creatable
 
     if args.out is not None:
         out: Path = args.out
@@ -227,8 +227,7 @@ def _out_dir(args: argparse.Namespace) -> tuple[Path, list[Path]]:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"--out {out}: cannot make the folder: {exc.strerror}") from None
-    if not os.access(out, os.W_OK):
-        raise UserError(f"--out {out}: cannot write there")
+    check_creatable("--out", out / files.CSV_NAME)
     return out, made
 
 

@@ -20,7 +20,6 @@ from mavdq.cli.common import (
     add_link_options,
     add_mock_options,
     check_creatable,
-    check_seed,
     check_system_ids,
     lasting_console,
     link_choice,
@@ -207,8 +206,6 @@ def _check_options(args: argparse.Namespace) -> None:
             "--set-param sets parameters of any type over mavdq's own link: drop "
             "--backend mavsdk, or set them on the autopilot's shell first"
         )
-    if args.seed is not None:
-        check_seed(args.seed)
 
 
 def _check_outputs(log_dir: Path, report: Path | None) -> None:

@@ -22,7 +22,6 @@ from mavdq.cli.common import (
     add_link_options,
     add_mock_options,
     check_out_file,
-    check_seed,
     check_system_ids,
     link_choice,
     move_into_place,
@@ -175,8 +174,6 @@ def _fly_identification(
     from mavdq.link.connection import parse_connection
 
     check_system_ids(args)
-    if args.seed is not None:
-        check_seed(args.seed)
     link = link_choice(args)
     builtin = args.connect is None
     ui = ConsoleUi(args.quiet)

@@ -6,7 +6,6 @@ the result must still load and have Hurwitz ``A_iH``; the caller checks that."""
 from __future__ import annotations
 
 import copy
-import os
 import re
 from pathlib import Path
 from typing import Any
@@ -15,7 +14,7 @@ import yaml
 
 from mavdq.config.loader import parse_yaml, read_config_mapping, read_yaml_mapping
 from mavdq.identify.fit import ChannelFit
-from mavdq.tune.write import edit_lines
+from mavdq.tune.write import edit_lines, moved_extends
 
 ModelValues = dict[str, dict[str, float]]
 """channel -> model key -> new value (``tau``, ``b1``, ``hover_thrust``, ``delay_s``)"""
@@ -96,9 +95,8 @@ def config_text(base: Path, values: ModelValues, comments: str, out: Path) -> st
     text = base.read_text(encoding="utf-8")
     raw = read_yaml_mapping(base)
     expected = copy.deepcopy(raw)
-    parent = raw.get("extends")
-    if isinstance(parent, str) and (base.parent / parent).exists():
-        moved = os.path.relpath((base.parent / parent).resolve(), out.resolve().parent)
+    moved = moved_extends(base, raw.get("extends"), out)
+    if moved is not None:
         expected["extends"] = moved
         text, found = edit_lines(text, {("extends",): moved})
         if found != {("extends",)}:

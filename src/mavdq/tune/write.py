@@ -155,6 +155,15 @@ class Written:
     """edited: the input's lines with the values replaced; regenerated: the resolved mapping"""
 
 
+def moved_extends(source: Path, parent: object, out: Path) -> str | None:
+    """``source``'s ``extends:`` as a config written to ``out`` must say it: a file beside
+    ``source``, relative to ``out``'s folder; None to keep it as it is (none, or a name that
+    resolves to a shipped config from any folder: :func:`~mavdq.config.loader.resolve_path`)."""
+    if not isinstance(parent, str) or not (source.parent / parent).exists():
+        return None
+    return os.path.relpath((source.parent / parent).resolve(), out.resolve().parent)
+
+
 def write_config(
     source: Path,
     out: Path,
@@ -171,10 +180,9 @@ def write_config(
     text = _without_header(source.read_text(encoding="utf-8"))
     raw = read_yaml_mapping(source)
     values = dict(values)
-    parent = raw.get("extends")
-    if isinstance(parent, str) and (source.parent / parent).exists():
-        target = (source.parent / parent).resolve()
-        values[("extends",)] = os.path.relpath(target, out.resolve().parent)
+    moved = moved_extends(source, raw.get("extends"), out)
+    if moved is not None:
+        values[("extends",)] = moved
     edited, found = edit_lines(text, values)
     expected = dict(raw)
     for path, value in values.items():
