@@ -234,5 +234,26 @@ def test_extends_loop_and_errors_name_the_file(tmp_path: Path) -> None:
         load_controller_config(c)
 
 
+def test_an_extends_that_names_no_file_is_said_by_the_file_that_names_it(
+    tmp_path: Path,
+) -> None:
+    """In a chain of extends, the error names the file whose ``extends:`` is wrong."""
+    mine = tmp_path / "mine.yaml"
+    mine.write_text("extends: sub/missing.yaml\nname: mine\n")
+    two = tmp_path / "two.yaml"
+    two.write_text("extends: mine.yaml\nname: two\n")
+    missing = (tmp_path / "sub" / "missing.yaml").resolve()
+    with pytest.raises(ConfigError) as raised:
+        load_controller_config(two)
+    assert str(raised.value) == f"{mine}: extends: {missing}: no such file"
+    mine.write_text("extends: nothere\nname: mine\n")  # a bare name: no shipped config
+    with pytest.raises(
+        ConfigError,
+        match=r"mine\.yaml: extends: \S*nothere: no such file, "
+        "nor a shipped config of that name",
+    ):
+        load_controller_config(two)
+
+
 def repo_root_config() -> str:
     return str(Path(__file__).resolve().parents[2] / "configs" / "x650.yaml")

@@ -290,7 +290,13 @@ def read_config_mapping(path: str | Path, _seen: tuple[Path, ...] = ()) -> dict[
         return data
     if not isinstance(parent, str):
         raise ConfigError(f"{path}: extends: expected a config file name, got {_short(parent)}")
-    parent_path = resolve_path(parent, "configs", beside=path.parent).resolve()
+    try:
+        parent_path = resolve_path(parent, "configs", beside=path.parent).resolve()
+    except ConfigError as exc:  # a bare name that is no shipped config either
+        raise ConfigError(f"{path}: extends: {exc}") from None
+    if not parent_path.is_file():
+        # Said here, not by the read below: in a chain of extends, the file to fix is this one.
+        raise ConfigError(f"{path}: extends: {parent_path}: no such file")
     if parent_path in _seen:
         raise ConfigError(f"{path}: extends: {parent} extends itself in a loop")
     return deep_merge(read_config_mapping(parent_path, (*_seen, path.resolve())), data)
