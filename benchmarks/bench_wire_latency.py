@@ -36,7 +36,17 @@ mode checks 6, reference with the geofence 30, vehicle state 8, controller 54, e
 and send 60. Tried, and not worth their cost there: the control modules compiled with
 mypyc (warm tick 8.0 → 2.9 µs, after idle only 40 → 27 µs, and no change on the wire
 beyond the spread between runs); a warm-up pass of the controller just before the tick
-(gone after 0.5 ms of sleep); spinning instead of sleeping before it (slower).
+(gone after 0.5 ms of sleep); spinning instead of sleeping before it (slower); sampling
+the reference after the send, for the next tick (no change: the controller is the
+cost); flight.csv and the tlog written only at the end (no change). What does move it,
+measured on modified copies of the ``compute`` client: the whole control step after the
+send is 1.03× the bare loop (so the control step is all of ``compute``'s excess), and
+the paper's rate-level tick written as one mypyc-compiled class of float fields (a
+feasibility copy, not the controller) is 1.05× where ``compute`` is 1.15× and mavdq
+1.46× in the same round: one call after 10 ms idle took 41-48 µs compiled (84-94
+interpreted; 20 µs of it building the arguments) against 125-154 µs for the controller's
+state and update, and 1.1 against 16-18 µs warm. The rest of mavdq's excess is its
+receive path, state assembly, geofence and grid, in Python.
 
 Run: ``python benchmarks/bench_wire_latency.py [--seconds 30] [--rounds 1]
 [--clients mavdq bare mavsdk compute]``.

@@ -81,3 +81,43 @@ def test_a_mission_name_that_is_a_path_is_refused_in_one_line(tmp_path: Path, na
     with pytest.raises(ConfigError, match="name") as refused:
         load_mission(path)
     assert "\n" not in str(refused.value)
+
+
+@pytest.mark.parametrize(
+    ("name", "refused"),
+    [
+        ("takeoff", "phase 1's name 'takeoff' is what the flight log calls"),
+        ("idle", "phase 1's name 'idle' is what the flight log calls"),
+        ("holding", "phase 1's name 'holding' is what the flight log calls"),
+        ("north (geofence)", "phase 1's name 'north \\(geofence\\)' ends with"),
+    ],
+)
+def test_a_phase_named_as_the_logs_own_rows_is_refused(
+    tmp_path: Path, name: str, refused: str
+) -> None:
+    """flight.csv's ``phase`` names the rows outside the mission's phases too: a phase named
+    ``takeoff`` was left out of the criteria (the report drops the take-off window by
+    name), one named ``idle`` was read by ``identify`` as not flying."""
+    from mavdq.errors import ConfigError
+    from mavdq.mission import load_mission
+
+    document = _mission(_hover(0.0)).model_dump(mode="json")
+    path = tmp_path / "m.yaml"
+    document["phases"] = [_hover(0.0, name=name)]
+    path.write_text(yaml.safe_dump(document))
+    with pytest.raises(ConfigError, match=f"m.yaml: phases: {refused}") as raised:
+        load_mission(path)
+    assert "\n" not in str(raised.value)
+    document["phases"] = [_hover(0.0, name=f"{name} 2"), _hover(0.0, name=f"{name} 2")]
+    path.write_text(yaml.safe_dump(document))
+    assert len(load_mission(path).phases) == 2  # named otherwise it loads, twice over too
+
+
+def test_the_control_loops_modes_are_reserved_phase_names() -> None:
+    """Every mode the loop writes into flight.csv's ``phase`` is a name no phase may take."""
+    from mavdq.identify.data import _NOT_FLYING
+    from mavdq.mission.schema import RESERVED_PHASE_NAMES
+    from mavdq.service.loop import LoopMode
+
+    assert {mode.value for mode in LoopMode} <= RESERVED_PHASE_NAMES
+    assert _NOT_FLYING.issubset(mode.value for mode in LoopMode)

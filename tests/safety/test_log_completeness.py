@@ -32,6 +32,7 @@ from link_harness import (
 from pymavlink.dialects.v20 import all as mavlink
 
 from mavdq.config import load_controller_config
+from mavdq.mission.schema import HOLD_PHASE
 from mavdq.sim.faults import RelayThread
 
 pytestmark = pytest.mark.realtime  # signals to `mavdq fly` and `mavdq sim` processes
@@ -60,7 +61,7 @@ def test_a_signal_mid_flight_holds_lands_and_flushes(tmp_path: Path, signum: int
     assert report["failsafes"] == [f"{name}: holding, then landing"]
     assert "landed and disarmed" in err and "Traceback" not in err
     rows, messages = check_logs(flight_dir(tmp_path), report)
-    assert any(r["phase"] == "hold" for r in rows)  # it held before landing
+    assert any(r["phase"] == HOLD_PHASE for r in rows)  # it held before landing
     # The last command is the land; a late HEARTBEAT may still be asked for after it
     # (MAV_CMD_REQUEST_MESSAGE, the link watch's), which commands nothing.
     commands = [m for m in messages if m.get_type() == "COMMAND_LONG" and from_mavdq(m)]

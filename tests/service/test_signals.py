@@ -23,6 +23,7 @@ import pytest
 from mavdq.config import load_controller_config
 from mavdq.mission import load_mission
 from mavdq.mission.loader import mission_config_path
+from mavdq.mission.schema import HOLD_PHASE
 from mavdq.service.flight import Flight, FlightPlan
 from mavdq.service.runner import LinkChoice, _signals, fly, held_signals, write_report
 from mavdq.sim.autopilot import build_autopilot
@@ -112,7 +113,7 @@ def test_a_signal_in_flight_holds_then_lands(tmp_path: Path, signum: int) -> Non
     assert outcome.report["failsafes"] == [f"{name}: holding, then landing"]
     assert "landed and disarmed" in ui.lines
     rows = (outcome.log_dir / "flight.csv").read_text().splitlines()
-    assert any(",hold," in row for row in rows)
+    assert any(f",{HOLD_PHASE}," in row for row in rows)
     # Stopped in the take-off: no steady window flown. Said so, and report.json stays
     # JSON (no NaN token, which strict parsers refuse).
     assert (

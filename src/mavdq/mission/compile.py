@@ -8,12 +8,14 @@ from math import hypot, pi, radians
 from mavdq.control.types import Vec3
 from mavdq.errors import ConfigError
 from mavdq.mission.schema import (
+    TAKEOFF_PHASE,
     CirclePhase,
     HoverPhase,
     Mission,
     Point,
     StepPhase,
     WaypointsPhase,
+    phase_name,
 )
 from mavdq.reference import Circle, ShapedMove, Timeline
 from mavdq.reference.segments import Segment
@@ -83,7 +85,7 @@ def compile_mission(
         position, yaw = segments[-1].end
 
     add(
-        "takeoff",
+        TAKEOFF_PHASE,
         [
             ShapedMove(
                 position, top, yaw, yaw, takeoff.duration_s, takeoff.duration_s + takeoff.settle_s
@@ -92,7 +94,7 @@ def compile_mission(
         takeoff.duration_s + takeoff.settle_s,  # take-off is not judged as steady
     )
     for index, phase in enumerate(mission.phases):
-        name = phase.name or f"{index + 1}:{phase.kind}"
+        name = phase_name(index, phase)
         if isinstance(phase, HoverPhase):
             goal = _ned(phase.at, origin)
             move = ShapedMove(

@@ -16,6 +16,22 @@ from pydantic import Field, field_validator
 from mavdq.config.schema import Geofence
 from mavdq.config.strict import NonNegativeFloat, PositiveFloat, StrictModel
 
+TAKEOFF_PHASE = "takeoff"
+"""the take-off's name in the timeline, flight.csv's ``phase`` and report.json's windows"""
+HOLD_PHASE = "holding"
+"""flight.csv's ``phase`` while the flight holds where the vehicle is, after the mission
+(before the landing; an abort's "holding, then landing")"""
+GEOFENCE_MARK = " (geofence)"
+"""appended to a phase's name in flight.csv while the geofence holds its reference"""
+RESERVED_PHASE_NAMES = frozenset(
+    {TAKEOFF_PHASE, HOLD_PHASE, "idle", "flying", "resuming", "landing", "stopped"}
+)
+"""What flight.csv's ``phase`` says of rows that fly no phase of the mission: the two above
+and the control loop's modes (mavdq.service.loop.LoopMode, which a test holds to this set).
+A phase of that name would be taken for them: one named ``takeoff`` was never judged, one
+named ``idle`` was read by ``identify`` as not flying. (``hold``, which the shipped step
+missions name their first phase, was the flight's own hold until it became ``holding``.)"""
+
 
 class Point(StrictModel):
     north: float
@@ -90,6 +106,12 @@ Phase = Annotated[
 ]
 
 
+def phase_name(index: int, phase: HoverPhase | StepPhase | CirclePhase | WaypointsPhase) -> str:
+    """The name a phase goes by in the flight's log and report: its own, else
+    ``<number>:<kind>`` (``2:step``), numbered from 1."""
+    return phase.name or f"{index + 1}:{phase.kind}"
+
+
 class Takeoff(StrictModel):
     height_m: PositiveFloat
     duration_s: PositiveFloat = Field(description="shaped climb time")
@@ -120,6 +142,23 @@ class Mission(StrictModel):
     geofence: Geofence | None = Field(
         default=None, description="replaces the config's geofence for this mission"
     )
+
+    @field_validator("phases")
+    @classmethod
+    def _phase_names_are_not_the_logs_own(cls, phases: list[Phase]) -> list[Phase]:
+        """No phase takes a name (:func:`phase_name`) that flight.csv's ``phase`` gives rows
+        outside the mission's phases. (Two phases of one name are fine: report.json's
+        windows hold each one's times, and identification flights rest between segments.)"""
+        for index, phase in enumerate(phases):
+            name = phase_name(index, phase)
+            if name in RESERVED_PHASE_NAMES or name.endswith(GEOFENCE_MARK):
+                what = "ends with" if name.endswith(GEOFENCE_MARK) else "is"
+                raise ValueError(
+                    f"phase {index + 1}'s name {name!r} {what} what the flight log calls "
+                    f"rows outside the mission's phases ({', '.join(sorted(RESERVED_PHASE_NAMES))}"
+                    f", '…{GEOFENCE_MARK}'): name it otherwise"
+                )
+        return phases
 
     @field_validator("name")
     @classmethod

@@ -26,6 +26,7 @@ from mavdq.link.connection import ConnectionSpec
 from mavdq.link.errors import CommandRejected, LinkError
 from mavdq.link.profiles.base import ParamProblem
 from mavdq.mission import CompiledMission, Mission, compile_mission
+from mavdq.mission.schema import HOLD_PHASE
 from mavdq.preflight.readiness import PREARM_FAILING
 from mavdq.service.backend import FlightBackend
 from mavdq.service.geofence import Fence, FenceGuard, Motion, fence_brake
@@ -489,7 +490,7 @@ class Flight:
         if self.fence is not None:  # never hold outside the geofence
             position, _ = self.fence.fence.clamp(position, self.fence.fence.config.margin_m)
         here = Reference(position=position, yaw=state.attitude.values[2])
-        loop.reference = lambda t: ("hold", here)
+        loop.reference = lambda t: (HOLD_PHASE, here)
 
     # --- what the backend reports (:class:`~.backend.FlightEvents`) ----------------------
 

@@ -29,6 +29,7 @@ from scipy.linalg import expm
 from mavdq.analysis import closed_loop_matrix
 from mavdq.config.schema import BoxFence, ControllerConfig, CylinderFence
 from mavdq.control.types import Reference, Vec3
+from mavdq.mission.schema import GEOFENCE_MARK
 from mavdq.model.channel_model import GRAVITY, ChannelName, channel_models
 from mavdq.service.loop import ReferenceSource
 
@@ -333,7 +334,7 @@ class FenceGuard:
                 )
                 target, _ = fence.clamp(here, self._margin)
                 held = Reference(position=target, yaw=reference.yaw)
-                return self._pushing(t, f"{phase} (geofence)", held)
+                return self._pushing(t, f"{phase}{GEOFENCE_MARK}", held)
             stopping = fence.stopping(here, velocity, self.brake)
         position, moved = fence.clamp(reference.position, self._margin, stopping)
         if not any(moved):
@@ -367,7 +368,7 @@ class FenceGuard:
             jerk=_held(reference.jerk, moved),
             snap=_held(reference.snap, moved),
         )
-        return self._pushing(t, f"{phase} (geofence)", clamped)
+        return self._pushing(t, f"{phase}{GEOFENCE_MARK}", clamped)
 
     def _end_braking(self, t: float) -> None:
         if self._braking_since is not None:

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from mavdq.mission import CompiledMission
-from mavdq.mission.schema import AxisBounds
+from mavdq.mission.schema import TAKEOFF_PHASE, AxisBounds
 
 if TYPE_CHECKING:
     from mavdq.control.types import Vec3
@@ -65,7 +65,7 @@ class AxisResult:
 def axis_results(log: ErrorLog, compiled: CompiledMission) -> dict[str, AxisResult]:
     t = np.asarray(log.t)
     e = np.asarray(log.errors).reshape(-1, 4)
-    windows = [w for w in compiled.windows if w.name != "takeoff"]
+    windows = [w for w in compiled.windows if w.name != TAKEOFF_PHASE]
     flying = np.zeros(t.size, dtype=bool)
     steady = np.zeros(t.size, dtype=bool)
     for w in windows:
