@@ -218,7 +218,7 @@ def test_a_copied_variant_and_a_users_extends_find_the_shipped_config(
     beside = tmp_path / "x650.yaml"  # a file of that name beside it wins over the shipped
     beside.write_text("extends: x650.yaml\n")
     mine.write_text("extends: x650.yaml\n")
-    with pytest.raises(ConfigError, match="extends itself in a loop"):
+    with pytest.raises(ConfigError, match="a loop of extends"):
         load_controller_config(mine)
 
 
@@ -226,7 +226,7 @@ def test_extends_loop_and_errors_name_the_file(tmp_path: Path) -> None:
     a, b = tmp_path / "a.yaml", tmp_path / "b.yaml"
     a.write_text("extends: b.yaml\n")
     b.write_text("extends: a.yaml\n")
-    with pytest.raises(ConfigError, match="extends itself in a loop"):
+    with pytest.raises(ConfigError, match="a loop of extends"):
         load_controller_config(a)
     c = tmp_path / "c.yaml"
     c.write_text(f"extends: {repo_root_config()}\nchannels:\n  x:\n    f: 0.0\n")
@@ -245,7 +245,23 @@ def test_an_extends_that_names_no_file_is_said_by_the_file_that_names_it(
     missing = (tmp_path / "sub" / "missing.yaml").resolve()
     with pytest.raises(ConfigError) as raised:
         load_controller_config(two)
-    assert str(raised.value) == f"{mine}: extends: {missing}: no such file"
+    assert str(raised.value) == (
+        f"{mine}: extends: {missing}: no such file (a path is taken relative to {tmp_path})"
+    )
+    (tmp_path / "sub").mkdir()
+    mine.write_text(f"extends: {tmp_path / 'sub'}\nname: mine\n")  # a folder
+    with pytest.raises(ConfigError, match=r"mine\.yaml: extends: \S*sub is a folder; expected"):
+        load_controller_config(two)
+    mine.write_text("extends: sub\nname: mine\n")  # a bare name: a folder, no shipped config
+    with pytest.raises(ConfigError, match=r"mine\.yaml: extends: \S*sub: is a folder, nor a "):
+        load_controller_config(two)
+    (tmp_path / "x650").mkdir()  # a folder does not hide the shipped config of its name
+    mine.write_text("extends: x650\nname: mine\n")
+    assert load_controller_config(two).name == "two"
+    for empty in ("''", "' '"):
+        mine.write_text(f"extends: {empty}\nname: mine\n")
+        with pytest.raises(ConfigError, match=r"mine\.yaml: extends: expected a config file name"):
+            load_controller_config(two)
     mine.write_text("extends: nothere\nname: mine\n")  # a bare name: no shipped config
     with pytest.raises(
         ConfigError,

@@ -89,7 +89,9 @@ def test_a_mission_name_that_is_a_path_is_refused_in_one_line(tmp_path: Path, na
         ("takeoff", "phase 1's name 'takeoff' is what the flight log calls"),
         ("idle", "phase 1's name 'idle' is what the flight log calls"),
         ("holding", "phase 1's name 'holding' is what the flight log calls"),
-        ("north (geofence)", "phase 1's name 'north \\(geofence\\)' ends with"),
+        ("north (geofence)", "phase 1's name 'north \\(geofence\\)' ends with '\\(geofence\\)'"),
+        ("a,b", "phase 1's name 'a,b' has ',' in it, which flight.csv's unquoted"),
+        ('say "hi"', "phase 1's name 'say \"hi\"' has '\"' in it"),
     ],
 )
 def test_a_phase_named_as_the_logs_own_rows_is_refused(
@@ -108,9 +110,9 @@ def test_a_phase_named_as_the_logs_own_rows_is_refused(
     with pytest.raises(ConfigError, match=f"m.yaml: phases: {refused}") as raised:
         load_mission(path)
     assert "\n" not in str(raised.value)
-    document["phases"] = [_hover(0.0, name=f"{name} 2"), _hover(0.0, name=f"{name} 2")]
+    document["phases"] = [_hover(0.0, name="renamed"), _hover(0.0, name="renamed")]
     path.write_text(yaml.safe_dump(document))
-    assert len(load_mission(path).phases) == 2  # named otherwise it loads, twice over too
+    assert len(load_mission(path).phases) == 2  # renamed it loads, twice over too
 
 
 def test_the_control_loops_modes_are_reserved_phase_names() -> None:

@@ -52,7 +52,7 @@ def shipped_names(kind: str) -> list[str]:
 def resolve_path(path: str | Path, kind: str = "configs", *, beside: Path | None = None) -> Path:
     """The file a user, a mission or a default names, found the one way every loader shares.
 
-    In order: an existing path as given (``beside``: relative to that folder, as a mission's
+    In order: an existing file as given (``beside``: relative to that folder, as a mission's
     ``config:`` is to the mission file); for a bare name (``x650``, ``hover.yaml``: a shipped
     file of ``kind``) or a ``configs/NAME.yaml`` / ``../configs/NAME.yaml`` path, the shipped
     file of that name, so defaults, shipped missions and copies of them work from any folder
@@ -63,7 +63,7 @@ def resolve_path(path: str | Path, kind: str = "configs", *, beside: Path | None
     here = beside / given if beside is not None and not given.is_absolute() else given
     if beside is not None:
         here = here.resolve()
-    if here.exists():
+    if here.is_file():  # a folder of that name (a user's ``hover/``) is no such file
         return here
     bare = not given.is_absolute() and given.parent == Path(".")
     shaped = [k for k in SHIPPED_KINDS if given.parent in (Path(k), Path("..", k))]
@@ -75,8 +75,9 @@ def resolve_path(path: str | Path, kind: str = "configs", *, beside: Path | None
             return folder / name
         if bare:
             names = ", ".join(shipped_names(kind)) or "none found"
+            what = "is a folder" if here.is_dir() else "no such file"
             raise ConfigError(
-                f"{here}: no such file, nor a shipped {kind.removesuffix('s')} of that name "
+                f"{here}: {what}, nor a shipped {kind.removesuffix('s')} of that name "
                 f"(shipped: {names})"
             )
     return here
@@ -288,17 +289,25 @@ def read_config_mapping(path: str | Path, _seen: tuple[Path, ...] = ()) -> dict[
     parent = data.pop("extends", None)
     if parent is None:
         return data
-    if not isinstance(parent, str):
+    if not isinstance(parent, str) or not parent.strip():
         raise ConfigError(f"{path}: extends: expected a config file name, got {_short(parent)}")
+    # Said for this file, not by the read below: in a chain of extends, this is the one to fix.
     try:
         parent_path = resolve_path(parent, "configs", beside=path.parent).resolve()
     except ConfigError as exc:  # a bare name that is no shipped config either
         raise ConfigError(f"{path}: extends: {exc}") from None
+    if parent_path.is_dir():
+        raise ConfigError(f"{path}: extends: {parent_path} is a folder; expected a config file")
     if not parent_path.is_file():
-        # Said here, not by the read below: in a chain of extends, the file to fix is this one.
-        raise ConfigError(f"{path}: extends: {parent_path}: no such file")
+        raise ConfigError(
+            f"{path}: extends: {parent_path}: no such file (a path is taken relative to "
+            f"{path.parent})"
+        )
     if parent_path in _seen:
-        raise ConfigError(f"{path}: extends: {parent} extends itself in a loop")
+        raise ConfigError(
+            f"{path}: extends: {parent} leads back to {path.name} (a loop of extends): "
+            "one of them must not extend the other"
+        )
     return deep_merge(read_config_mapping(parent_path, (*_seen, path.resolve())), data)
 
 

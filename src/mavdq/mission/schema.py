@@ -23,6 +23,9 @@ HOLD_PHASE = "holding"
 (before the landing; an abort's "holding, then landing")"""
 GEOFENCE_MARK = " (geofence)"
 """appended to a phase's name in flight.csv while the geofence holds its reference"""
+_NOT_IN_A_CSV_CELL = frozenset(',"\r\n')
+"""flight.csv writes a phase's name as it is (mavdq.service.recorder formats each row in
+one call, no quoting): one of these would shift every column after it"""
 RESERVED_PHASE_NAMES = frozenset(
     {TAKEOFF_PHASE, HOLD_PHASE, "idle", "flying", "resuming", "landing", "stopped"}
 )
@@ -151,12 +154,24 @@ class Mission(StrictModel):
         windows hold each one's times, and identification flights rest between segments.)"""
         for index, phase in enumerate(phases):
             name = phase_name(index, phase)
-            if name in RESERVED_PHASE_NAMES or name.endswith(GEOFENCE_MARK):
-                what = "ends with" if name.endswith(GEOFENCE_MARK) else "is"
+            if name in RESERVED_PHASE_NAMES:
                 raise ValueError(
-                    f"phase {index + 1}'s name {name!r} {what} what the flight log calls "
-                    f"rows outside the mission's phases ({', '.join(sorted(RESERVED_PHASE_NAMES))}"
-                    f", '…{GEOFENCE_MARK}'): name it otherwise"
+                    f"phase {index + 1}'s name {name!r} is what the flight log calls rows "
+                    f"outside the mission's phases ({', '.join(sorted(RESERVED_PHASE_NAMES))})"
+                    ": name it otherwise"
+                )
+            if name.endswith(GEOFENCE_MARK):
+                raise ValueError(
+                    f"phase {index + 1}'s name {name!r} ends with {GEOFENCE_MARK.strip()!r}, "
+                    "which the flight log adds to a phase's rows while the geofence holds "
+                    "its reference: name it otherwise"
+                )
+            unwritable = sorted({c for c in name if c in _NOT_IN_A_CSV_CELL})
+            if unwritable:
+                raise ValueError(
+                    f"phase {index + 1}'s name {name!r} has {' '.join(map(repr, unwritable))} "
+                    "in it, which flight.csv's unquoted phase column cannot hold: name it "
+                    "without"
                 )
         return phases
 
