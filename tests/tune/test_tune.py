@@ -543,6 +543,11 @@ def test_a_users_config_that_extends_a_shipped_one_is_tuned_into_another_folder(
     assert written.how == "edited"
     assert yaml.safe_load(edited.read_text())["extends"] == "x650.yaml"
     assert load_controller_config(edited).channels.z.K == [0.33, 0.28]
+    (tmp_path / "x650.yaml").mkdir()  # a folder of that name beside it is no config file
+    write_config(mine, edited, {("channels", "z", "K"): [0.33, 0.28]}, ["K_z"])
+    assert yaml.safe_load(edited.read_text())["extends"] == "x650.yaml"
+    assert load_controller_config(edited).channels.z.K == [0.33, 0.28]
+    (tmp_path / "x650.yaml").rmdir()
     out = tmp_path / "elsewhere" / "mine-tuned.yaml"
     code, stdout = _tune(str(mine), *COARSE, "--delay", "0.05", "--out", str(out))
     assert code == 0, stdout

@@ -726,8 +726,9 @@ def _header(source: str, args: argparse.Namespace, tuning: Tuning) -> list[str]:
     return lines
 
 
-def _values(args: argparse.Namespace, tuning: Tuning) -> dict[tuple[str, ...], Any]:
-    from mavdq.config.loader import read_yaml_mapping, resolve_path
+def _values(args: argparse.Namespace, tuning: Tuning, source: Path) -> dict[tuple[str, ...], Any]:
+    """What the tuned config changes of ``source`` (the input config's file)."""
+    from mavdq.config.loader import read_yaml_mapping
     from mavdq.tune.design import CASCADE_KEYS
 
     values: dict[tuple[str, ...], Any] = {}
@@ -743,7 +744,7 @@ def _values(args: argparse.Namespace, tuning: Tuning) -> dict[tuple[str, ...], A
                 values[("cascade", key)] = new[key]
     if args.name is not None:
         values[("name",)] = args.name
-    elif args.out is not None and "name" in read_yaml_mapping(resolve_path(args.config)):
+    elif args.out is not None and "name" in read_yaml_mapping(source):
         # as identify names its config: a flight's report then says which one flew
         values[("name",)] = args.out.stem
     return values
@@ -792,7 +793,7 @@ def run(args: argparse.Namespace) -> int:
     staged = out.with_name(f".{out.name}.partial")
     try:
         written = write_config(
-            source, staged, _values(args, tuning), _header(args.config, args, tuning)
+            source, staged, _values(args, tuning, source), _header(args.config, args, tuning)
         )
         tuned = load_controller_config(staged)
         for ch, d in designs.items():

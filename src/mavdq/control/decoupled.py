@@ -43,7 +43,12 @@ def wrap_angle(angle: float) -> float:
 
 def tilt_gradient(roll: float, pitch: float) -> tuple[float, float, float] | None:
     """The tilt ``T`` (``cos T = cos φ cos θ``) and its gradient ``(∂T/∂θ_ch, ∂T/∂φ)``;
-    None when level or upside down, where it has no direction."""
+    None when level or upside down, where it has no direction, and when one angle is zero,
+    where the tilt is the other angle and the channels' own bounds are the rule, exactly
+    (``acos(cos θ)`` is not ``|θ|`` to the last bit: a cut along the gradient would move a
+    channel held at its bound by an ulp)."""
+    if roll == 0.0 or pitch == 0.0:
+        return None
     cos_r, cos_p = cos(roll), cos(pitch)
     cos_t = cos_r * cos_p
     sin_t = sqrt(1.0 - cos_t * cos_t) if -1.0 < cos_t < 1.0 else 0.0
@@ -351,11 +356,8 @@ class DecoupledController:
         per-channel bound itself. It binds wherever the tilt's rate passes the bound: near
         the limit, and for a diagonal at both channels' full rate at any tilt (x650:
         √2·120°/s against 5/s·30°), where the tilt rate is held to the bound's 150°/s."""
-        gradient = tilt_gradient(roll, pitch) if roll != 0.0 and pitch != 0.0 else None
-        if gradient is None:
-            # Level, or upside down: no direction to limit along. One angle zero: the
-            # channels' own bounds are the rule, exactly (acos(cos θ) is not |θ| to the
-            # last bit, and the cut would move a channel held at its bound by an ulp).
+        gradient = tilt_gradient(roll, pitch)
+        if gradient is None:  # no direction to limit along, or the channel bounds are it
             return u_x, u_y
         tilt, g_x, g_y = gradient
         bound = self._tilt_gain * (self._tilt - tilt)
@@ -385,7 +387,7 @@ class DecoupledController:
         of ``T''`` (``|ṡ_⊥|²/T`` for a tilt turning its direction) is left out, as the
         per-channel rule leaves out coupling."""
         theta_ch, phi = angles
-        gradient = tilt_gradient(phi, -theta_ch) if theta_ch != 0.0 and phi != 0.0 else None
+        gradient = tilt_gradient(phi, -theta_ch)
         if gradient is None:
             return u_x, u_y  # as in :meth:`_tilt_limited`
         tilt, g_x, g_y = gradient

@@ -159,8 +159,8 @@ def moved_extends(source: Path, parent: object, out: Path) -> str | None:
     """``source``'s ``extends:`` as a config written to ``out`` must say it: a file beside
     ``source``, relative to ``out``'s folder; None to keep it as it is (none, or a name that
     resolves to a shipped config from any folder: :func:`~mavdq.config.loader.resolve_path`)."""
-    if not isinstance(parent, str) or not (source.parent / parent).exists():
-        return None
+    if not isinstance(parent, str) or not (source.parent / parent).is_file():
+        return None  # the loader takes a file beside it first, then a shipped config
     return os.path.relpath((source.parent / parent).resolve(), out.resolve().parent)
 
 
