@@ -1,17 +1,18 @@
-"""Build hooks: ship the default configs and missions, and compile the plant's stepping
-kernel with mypyc when that is possible.
+"""Build hooks: ship the default configs and missions, and compile mavdq's two kernels with
+mypyc when that is possible.
 
 The top-level ``configs/*.yaml`` and ``missions/*.yaml`` stay their one source: a wheel
 gets a copy of each inside the package, as ``mavdq/data/{configs,missions}/``, which
 mavdq finds through importlib.resources (mavdq.config.loader.resolve_path); an editable
 install finds them in the checkout instead.
 
-Everything else about the package is declared in pyproject.toml. The kernel
-(src/mavdq/sim/physics/kernel.py) is plain typed Python; compiled, the lockstep mock
-steps its physics 3-4x faster (benchmarks/bench_plant.py). A build without mypyc
-or without a C compiler still installs: the kernel then runs interpreted, with the
-same results (mavdq.sim.physics.kernel_select). ``MAVDQ_NO_COMPILE=1`` skips the
-compile on purpose.
+Everything else about the package is declared in pyproject.toml. The kernels are plain
+typed Python: compiled, the lockstep mock steps its physics 3-4x faster
+(src/mavdq/sim/physics/kernel.py, benchmarks/bench_plant.py) and the controller's rate
+tick answers an ATTITUDE sooner (src/mavdq/control/rate_kernel.py,
+benchmarks/bench_wire_latency.py). A build without mypyc or without a C compiler still
+installs: the kernels then run interpreted, with the same results (mavdq.compiled).
+``MAVDQ_NO_COMPILE=1`` skips the compile on purpose.
 """
 
 from __future__ import annotations
@@ -27,9 +28,11 @@ from setuptools import setup
 from setuptools.command.build_ext import build_ext
 from setuptools.command.build_py import build_py
 
-KERNEL = "src/mavdq/sim/physics/kernel.py"
-KERNEL_MODULE = "mavdq.sim.physics.kernel"
-BUILT_FROM = "kernel.sha256"  # beside the compiled module: the source it was built from
+KERNELS = {
+    "mavdq.sim.physics.kernel": "src/mavdq/sim/physics/kernel.py",
+    "mavdq.control.rate_kernel": "src/mavdq/control/rate_kernel.py",
+}
+"""module -> source; beside each compiled module, <stem>.sha256 is the source it was built from"""
 # No fused multiply-add: the compiled kernel must round exactly as Python does
 # (GCC contracts a*b + c by default on aarch64).
 STRICT_FLOATS = ["-ffp-contract=off"]
@@ -37,14 +40,19 @@ SHIPPED = ("configs", "missions")  # top-level folders copied to mavdq/data/ in 
 
 
 def _warn(why: object) -> None:
-    print(f"warning: mavdq's physics kernel stays interpreted: {why}", file=sys.stderr)
+    print(f"warning: mavdq's kernels stay interpreted: {why}", file=sys.stderr)
+
+
+def _built_from(source: str) -> Path:
+    """The build record beside ``source`` (mavdq.compiled.built_from names it alike)."""
+    return Path(source).with_name(f"{Path(source).stem}.sha256")
 
 
 class OptionalBuildExt(build_ext):
-    """A failed compile leaves the kernel interpreted instead of failing the install.
+    """A failed compile leaves the kernels interpreted instead of failing the install.
 
-    mypyc makes two extensions (the code, and the module that imports it): when one
-    fails, neither is kept, so a half-built kernel can never be imported.
+    mypyc makes two extensions per kernel (the code, and the module that imports it):
+    when one fails, none is kept, so a half-built kernel can never be imported.
     """
 
     def run(self) -> None:
@@ -57,10 +65,13 @@ class OptionalBuildExt(build_ext):
         if self._failed:
             for ext in self.extensions:
                 built = Path(self.get_ext_fullpath(ext.name))
-                in_source = Path(KERNEL).with_name(built.name)  # an editable install's copy
-                for path in (built, in_source, built.with_name(BUILT_FROM)):
+                in_source = Path("src", *ext.name.split(".")).with_name(built.name)  # editable
+                for path in (built, in_source):
                     path.unlink(missing_ok=True)
-            Path(KERNEL).with_name(BUILT_FROM).unlink(missing_ok=True)
+            for module, source in KERNELS.items():
+                record = _built_from(source)
+                Path(self.get_ext_fullpath(module)).with_name(record.name).unlink(missing_ok=True)
+                record.unlink(missing_ok=True)
 
     def build_extension(self, ext: Any) -> None:
         if getattr(self, "_failed", False):
@@ -71,14 +82,16 @@ class OptionalBuildExt(build_ext):
             _warn(exc)
             self._failed = True
             return
-        if ext.name == KERNEL_MODULE:
-            # mavdq.sim.physics.kernel_select runs the compiled module only while the
-            # source beside it is still the one it was compiled from.
-            digest = hashlib.sha256(Path(KERNEL).read_bytes()).hexdigest() + "\n"
-            Path(self.get_ext_fullpath(ext.name)).with_name(BUILT_FROM).write_text(digest)
+        source = KERNELS.get(ext.name)
+        if source is not None:
+            # mavdq.compiled runs the compiled module only while the source beside it is
+            # still the one it was compiled from.
+            digest = hashlib.sha256(Path(source).read_bytes()).hexdigest() + "\n"
+            record = _built_from(source).name
+            Path(self.get_ext_fullpath(ext.name)).with_name(record).write_text(digest)
             if self.inplace or getattr(self, "editable_mode", False):
                 # an editable install copies the module into the source tree: so too this
-                Path(KERNEL).with_name(BUILT_FROM).write_text(digest)
+                _built_from(source).write_text(digest)
 
 
 class BuildPyWithData(build_py):
@@ -114,9 +127,12 @@ def _ext_modules() -> list[Any]:
         _warn(exc)
         return []
     try:
-        # The kernel imports only ``math``: mypy need not (and, without the runtime
-        # dependencies in the build environment, cannot) analyse the rest of mavdq.
-        extensions = mypycify(["--follow-imports=skip", KERNEL], opt_level="3")
+        # The kernels import only ``math`` and ``typing``: mypy need not (and, without the
+        # runtime dependencies in the build environment, cannot) analyse the rest of
+        # mavdq. Each is its own group: one shared library per kernel, as if alone.
+        extensions = mypycify(
+            ["--follow-imports=skip", *KERNELS.values()], opt_level="3", separate=True
+        )
     except (Exception, SystemExit) as exc:  # mypy exits on a type error
         _warn(exc)
         return []

@@ -25,7 +25,7 @@ pytestmark = [pytest.mark.realtime, pytest.mark.slow]
 
 REPO = Path(__file__).resolve().parents[2]
 SOURCES = ("pyproject.toml", "setup.py", "README.md", "MANIFEST.in", "src", "configs", "missions")
-NOT_SOURCES = shutil.ignore_patterns("__pycache__", "*.egg-info", "*.so", "kernel.sha256")
+NOT_SOURCES = shutil.ignore_patterns("__pycache__", "*.egg-info", "*.so", "*.sha256")
 
 
 def _run(*argv: str | Path, cwd: Path, env: dict[str, str] | None = None, timeout: float = 120):

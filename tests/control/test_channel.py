@@ -133,7 +133,7 @@ def test_resume_starts_at_the_steady_state_that_keeps_the_learned_u_r(
     assert channel.status.u_R == pytest.approx(learned_u, abs=1e-12)
     error = (-0.2,) + (0.0,) * (model.order - 1)
     channel.command(error, 0.0, -10.0, 10.0)
-    assert channel._pending[3] == pytest.approx(learned_u, abs=1e-9)  # the first tick's u_R
+    assert channel.core.pending_u_robust == pytest.approx(learned_u, abs=1e-9)  # first tick u_R
 
 
 def test_frozen_compensator_holds_its_state(x650) -> None:

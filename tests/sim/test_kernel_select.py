@@ -116,4 +116,4 @@ def test_a_compiled_kernel_that_does_not_load_falls_back_to_the_source() -> None
     )
     assert proc.returncode == 0, proc.stderr
     lines = proc.stdout.strip().splitlines()
-    assert lines == ["interpreted (the compiled kernel does not load)", "True"], proc.stdout
+    assert lines == ["interpreted (the compiled physics kernel does not load)", "True"], proc.stdout

@@ -29,6 +29,7 @@ from mavdq.control.frames import (
     roll_command,
     tilt_factor,
 )
+from mavdq.control.rate_kernel_select import RateTick
 from mavdq.control.types import RateSetpoint, Reference, Setpoint, TorqueSetpoint, VehicleState
 from mavdq.model.channel_model import CHANNELS, GRAVITY, ChannelName, channel_models
 from mavdq.model.error_state import angle_channel_errors, second_order_errors
@@ -120,7 +121,8 @@ class DecoupledController:
         }
         self._channel_order = tuple(self.channels[ch] for ch in CHANNELS)
         self._feedforward = config.reference_feedforward
-        self._errors: dict[ChannelName, tuple[float, ...]] = {ch: () for ch in CHANNELS}
+        self._errors: dict[ChannelName, tuple[float, ...]] | None = {ch: () for ch in CHANNELS}
+        """the last tick's error states; None: the rate tick's (:meth:`status`)"""
         limits = config.limits
         self._cos_tilt_floor = cos(radians(limits.tilt_deg)) ** 2
         # Vertical-speed limits as bounds on u_z − u_R (ξ_z'' = b_z (u_z + Δ), u_R ≈ −Δ):
@@ -139,6 +141,7 @@ class DecoupledController:
             self._hover = config.channels.z.model.hover_thrust
             self._thrust_min = rate_limits.thrust_min
             self._thrust_max = rate_limits.thrust_max
+            self._tick = self._rate_tick()
         else:
             torque_limits = config.limits
             self._tilt = radians(torque_limits.tilt_deg)
@@ -148,6 +151,38 @@ class DecoupledController:
             out = config.torque_output
             self._mass = out.mass_kg
             self._inertia = tuple(out.inertia_kg_m2)
+            self._tick = None
+
+    def _rate_tick(self) -> RateTick | None:
+        """The rate-level tick as one compiled piece (:mod:`mavdq.control.rate_kernel`),
+        over these channels' own cores; None for a subclass that changes the error states
+        (its update is this class's methods)."""
+        own = DecoupledController._unchecked_errors_and_feedforward
+        if type(self)._unchecked_errors_and_feedforward is not own:
+            return None
+        ch = self.channels
+        return RateTick(
+            ch["x"].core,
+            ch["y"].core,
+            ch["yaw"].core,
+            ch["z"].core,
+            tuple(v for name in CHANNELS for v in (*self.models[name].a, *self.models[name].b)),
+            (
+                self._tilt,
+                self._tilt_gain,
+                self._rp_rate,
+                self._yaw_rate,
+                self._hover,
+                self._thrust_min,
+                self._thrust_max,
+                self._cos_tilt_floor,
+                self._speed_gain_u,
+                self._climb_bound,
+                self._descent_bound,
+            ),
+            self._feedforward,
+            self.tilt_compensation,
+        )
 
     # ------------------------------------------------------------------ state
 
@@ -174,8 +209,12 @@ class DecoupledController:
             channel.frozen = frozen
 
     def status(self) -> ControllerStatus:
+        errors = self._errors
+        if errors is None:  # the last tick was the rate tick's: its errors are there
+            assert self._tick is not None
+            errors = dict(zip(CHANNELS, self._tick.errors(), strict=True))
         return ControllerStatus(
-            errors=dict(self._errors),
+            errors=dict(errors),
             channels={ch: self.channels[ch].status for ch in CHANNELS},
         )
 
@@ -292,7 +331,22 @@ class DecoupledController:
         Raises ValueError, before any compensator moves, when the state or the reference
         is not finite: a NaN would pass every limit (NaN compares false) and stay in the
         compensators for good. (Each channel refuses a non-finite command as well.)
+
+        At rate level this runs as :class:`~mavdq.control.rate_kernel.RateTick`, the same
+        operations compiled; a tick it refuses is refused again here, by the methods it
+        inlines, with their message (nothing has advanced).
         """
+        tick = self._tick
+        if tick is not None:
+            try:
+                p, q, r, thrust, self._height_shift = tick.update(
+                    state, reference, self._height_shift
+                )
+            except (ValueError, TypeError, OverflowError):
+                pass
+            else:
+                self._errors = None
+                return RateSetpoint((p, q, r), thrust)
         roll, pitch, _ = state.euler
         errors, ff = self._errors_and_feedforward(state, reference)
         self._errors = errors

@@ -1,0 +1,317 @@
+"""The rate tick (:mod:`mavdq.control.rate_kernel`) is ``DecoupledController``'s own update,
+to the bit, compiled and interpreted: setpoints, error states, every channel's terms and
+compensator states, the vertical-speed bounds' shift, and the refusals with their messages.
+
+The reference is the same controller with the tick switched off (``_tick = None``): its
+methods, which the tick inlines, then run alone.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import struct
+import subprocess
+import sys
+from collections.abc import Iterator
+from math import radians
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mavdq.config import ControllerConfig
+from mavdq.control import rate_kernel_select
+from mavdq.control.decoupled import DecoupledController
+from mavdq.control.extended import ExtendedController
+from mavdq.control.types import RateSetpoint, Reference, VehicleState
+
+KERNELS: dict[str, ModuleType] = {
+    "installed": rate_kernel_select.KERNEL,
+    "source": rate_kernel_select.load_source(),
+}
+
+
+def _bits(values: object) -> object:
+    """Numbers as the bit patterns of their floats (0.0 and -0.0 differ, NaN equals NaN; an
+    int the methods passed through is the float the tick made of it), recursively."""
+    if isinstance(values, bool):
+        return values
+    if isinstance(values, (float, int)):
+        return struct.pack("<d", values)
+    if isinstance(values, (tuple, list)):
+        return tuple(_bits(v) for v in values)
+    if isinstance(values, dict):
+        return {k: _bits(v) for k, v in values.items()}
+    return values
+
+
+def _on(controller: DecoupledController, kernel: ModuleType) -> DecoupledController:
+    """``controller`` ticking through ``kernel``'s classes, on copies of its channel cores."""
+    tick = controller._tick
+    assert tick is not None
+    for channel in controller.channels.values():
+        core = channel.core
+        channel.core = kernel.ChannelCore(
+            core.name, core.order, core.gains, core.out_gain, core.ad, core.be, core.bu,
+            core.compensate,
+        )  # fmt: skip
+    ch = controller.channels
+    controller._tick = kernel.RateTick(
+        ch["x"].core, ch["y"].core, ch["yaw"].core, ch["z"].core,
+        tick.models, tick.limits, tick.feedforward, tick.tilt_compensation,
+    )  # fmt: skip
+    return controller
+
+
+def _pair(
+    config: ControllerConfig, kernel: str, **kwargs: bool
+) -> tuple[DecoupledController, DecoupledController]:
+    """(through the tick, through the methods), both as ``DecoupledController`` builds them."""
+    ticked = _on(DecoupledController(config, **kwargs), KERNELS[kernel])
+    methods = DecoupledController(config, **kwargs)
+    methods._tick = None
+    return ticked, methods
+
+
+def _snapshot(controller: DecoupledController) -> object:
+    status = controller.status()
+    return _bits(
+        (
+            dict(status.errors),
+            {ch: tuple(vars_of(s)) for ch, s in status.channels.items()},
+            controller.height_limit_shift,
+        )
+    )
+
+
+def vars_of(status: object) -> Iterator[object]:
+    for name in ("u", "u_N", "u_R", "u_ff", "saturated", "z"):
+        yield getattr(status, name)
+
+
+def _tick_both(
+    pair: tuple[DecoupledController, DecoupledController],
+    state: VehicleState,
+    reference: Reference,
+) -> RateSetpoint | str:
+    """One tick of each; they agree on the setpoint (or the refusal's message) and on all
+    they keep. Returns the setpoint, or the message."""
+    outcomes = []
+    for controller in pair:
+        try:
+            setpoint = controller.update(state, reference)
+        except ValueError as exc:
+            outcomes.append(f"refused: {exc}")
+        else:
+            assert isinstance(setpoint, RateSetpoint)
+            outcomes.append(setpoint)
+    ticked, methods = outcomes
+    if isinstance(ticked, str) or isinstance(methods, str):
+        assert ticked == methods
+    else:
+        assert _bits((ticked.body_rates, ticked.thrust)) == _bits(
+            (methods.body_rates, methods.thrust)
+        )
+    assert _snapshot(pair[0]) == _snapshot(pair[1])
+    return ticked
+
+
+HOVER = VehicleState((0.0, 0.0, -5.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+AT_HOVER = Reference(position=(0.0, 0.0, -5.0))
+
+
+def _variants(x650: ControllerConfig) -> dict[str, tuple[ControllerConfig, dict[str, bool]]]:
+    no_ff = x650.model_copy(update={"reference_feedforward": False})
+    return {
+        "paper": (x650, {}),
+        "nominal": (x650, {"compensate": False}),
+        "no tilt compensation": (x650, {"tilt_compensation": False}),
+        "no feed-forward": (no_ff, {}),
+    }
+
+
+def test_the_paper_controller_ticks_through_the_kernel_and_the_extended_one_does_not(
+    x650: ControllerConfig, paper: ControllerConfig
+) -> None:
+    assert DecoupledController(x650)._tick is not None
+    assert DecoupledController(x650, compensate=False)._tick is not None
+    assert DecoupledController(paper)._tick is None  # torque level
+    assert ExtendedController(x650)._tick is None  # its own error states
+
+
+@pytest.mark.skipif(
+    not os.environ.get("MAVDQ_EXPECT_COMPILED_KERNEL"),
+    reason="only where the build is known to compile (.ci/run sets MAVDQ_EXPECT_COMPILED_KERNEL)",
+)
+def test_the_build_compiled_the_rate_tick() -> None:
+    assert rate_kernel_select.KERNEL_KIND == "compiled (mypyc)", rate_kernel_select.KERNEL_KIND
+
+
+@pytest.mark.parametrize("kernel", list(KERNELS))
+def test_each_branch_of_the_tick_is_the_methods_to_the_bit(
+    x650: ControllerConfig, kernel: str
+) -> None:
+    """Hand-picked ticks, each checked to reach the branch it names."""
+    rp = radians(x650.limits.roll_pitch_rate_dps)
+    for name, (config, kwargs) in _variants(x650).items():
+        pair = _pair(config, kernel, **kwargs)
+        for controller in pair:
+            controller.reset(HOVER, AT_HOVER)
+        level = _tick_both(pair, HOVER, AT_HOVER)
+        assert isinstance(level, RateSetpoint) and level.body_rates == (0.0, 0.0, 0.0), name
+        # a diagonal reference far off, tilted on both axes: the tilt cut binds
+        tilted = VehicleState((0.0, 0.0, -5.0), (0.0, 0.0, 0.0), (0.3, -0.3, 0.2), (0.0,) * 3)
+        far = Reference(position=(30.0, 30.0, -5.0), yaw=0.2)
+        _tick_both(pair, tilted, far)
+        # beyond the tilt limit and spinning: the body-rate clamp, told back to the channels
+        spun = VehicleState((0.0, 0.0, -5.0), (2.0, -1.0, 0.5), (0.7, 0.6, -3.0), (3.0, -2.0, 4.0))
+        clamped = _tick_both(pair, spun, Reference(position=(-40.0, 20.0, -9.0), yaw=3.1))
+        assert isinstance(clamped, RateSetpoint)
+        assert max(abs(v) for v in clamped.body_rates[:2]) == rp, name
+        # far below the reference: the height saturates, then a tick unsaturated again
+        low = VehicleState((0.0, 0.0, 0.0), (0.0, 0.0, 3.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        _tick_both(pair, low, AT_HOVER)
+        assert pair[0].channels["z"].status.saturated, name
+        for _ in range(3):
+            _tick_both(pair, HOVER, AT_HOVER)
+        # one angle zero: the channels' own bounds, no cut
+        _tick_both(
+            pair, VehicleState((1.0, -2.0, -5.0), (0.5, 0.1, 0.0), (0.0, 0.4, 1.0), (0.1,) * 3), far
+        )
+        # frozen, then resumed at another state: the learned u_R kept by both
+        for controller in pair:
+            controller.set_frozen(True)
+        _tick_both(pair, tilted, far)
+        for controller in pair:
+            controller.set_frozen(False)
+            controller.resume(tilted, far)
+        assert _snapshot(pair[0]) == _snapshot(pair[1])
+        _tick_both(pair, tilted, far)
+
+
+@pytest.mark.parametrize("kernel", list(KERNELS))
+def test_refusals_are_the_methods_with_their_message(x650: ControllerConfig, kernel: str) -> None:
+    pair = _pair(x650, kernel)
+    for controller in pair:
+        controller.reset(HOVER, AT_HOVER)
+    _tick_both(pair, HOVER, AT_HOVER)
+    nan = VehicleState((math.nan, 0.0, -5.0), (0.0,) * 3, (0.0,) * 3, (0.0,) * 3)
+    refused = _tick_both(pair, nan, AT_HOVER)
+    assert isinstance(refused, str) and "non-finite state or reference" in refused
+    infinite_yaw = VehicleState((0.0, 0.0, -5.0), (0.0,) * 3, (0.0, 0.0, math.inf), (0.0,) * 3)
+    assert isinstance(_tick_both(pair, infinite_yaw, AT_HOVER), str)
+    # finite errors whose command overflows: the channel refuses it
+    huge = VehicleState((1.7e308, 0.0, -5.0), (0.0,) * 3, (0.0,) * 3, (0.0,) * 3)
+    refused = _tick_both(pair, huge, AT_HOVER)
+    assert isinstance(refused, str) and "refusing a non-finite input" in refused
+    _tick_both(pair, HOVER, AT_HOVER)  # and both go on alike
+
+
+@pytest.mark.parametrize("kernel", list(KERNELS))
+def test_ints_where_floats_belong_tick_as_python_would(x650: ControllerConfig, kernel: str) -> None:
+    pair = _pair(x650, kernel)
+    for controller in pair:
+        controller.reset(HOVER, AT_HOVER)
+    state = VehicleState((1, -2, -5), (0, 1, 0), (0, 0, 1), (0, 0, 0))  # type: ignore[arg-type]
+    _tick_both(pair, state, Reference(position=(3, 0, -6), yaw=2))  # type: ignore[arg-type]
+
+
+def _floats(bound: float) -> st.SearchStrategy[float]:
+    return st.one_of(st.just(0.0), st.floats(-bound, bound, allow_nan=False, allow_infinity=False))
+
+
+def _vec(bound: float) -> st.SearchStrategy[tuple[float, float, float]]:
+    return st.tuples(_floats(bound), _floats(bound), _floats(bound))
+
+
+STATES = st.builds(VehicleState, _vec(50.0), _vec(8.0), _vec(1.4), _vec(6.0))
+REFERENCES = st.builds(
+    Reference,
+    position=_vec(50.0),
+    velocity=_vec(5.0),
+    acceleration=_vec(5.0),
+    jerk=_vec(5.0),
+    snap=_vec(5.0),
+    yaw=_floats(7.0),
+    yaw_rate=_floats(2.0),
+    yaw_accel=_floats(2.0),
+)
+
+
+@pytest.mark.parametrize("kernel", list(KERNELS))
+@settings(max_examples=60, deadline=None)
+@given(
+    ticks=st.lists(st.tuples(STATES, REFERENCES, st.booleans()), min_size=1, max_size=8),
+    variant=st.sampled_from(["paper", "nominal", "no tilt compensation", "no feed-forward"]),
+)
+def test_random_flights_of_ticks_are_the_methods_to_the_bit(
+    x650: ControllerConfig,
+    kernel: str,
+    ticks: list[tuple[VehicleState, Reference, bool]],
+    variant: str,
+) -> None:
+    config, kwargs = _variants(x650)[variant]
+    pair = _pair(config, kernel, **kwargs)
+    for controller in pair:
+        controller.reset(ticks[0][0], ticks[0][1])
+    for state, reference, frozen in ticks:
+        for controller in pair:
+            controller.set_frozen(frozen)
+        _tick_both(pair, state, reference)
+
+
+def test_a_copied_controller_ticks_on_its_own_cores(x650: ControllerConfig) -> None:
+    original = DecoupledController(x650)
+    original.reset(HOVER, AT_HOVER)
+    twin = copy.deepcopy(original)
+    assert twin._tick is not None and twin._tick.x is twin.channels["x"].core
+    moved = VehicleState((1.0, 0.0, -5.0), (0.0,) * 3, (0.0,) * 3, (0.0,) * 3)
+    twin.update(moved, AT_HOVER)
+    assert original.channels["x"].status.z != twin.channels["x"].status.z
+    again = copy.deepcopy(original)
+    assert again.update(moved, AT_HOVER) == original.update(moved, AT_HOVER)
+
+
+BROKEN_BUILD = """
+import sys
+import warnings
+from importlib.abc import MetaPathFinder
+
+
+class Broken(MetaPathFinder):  # a compiled rate tick whose shared library does not load
+    def find_spec(self, name, path=None, target=None):
+        if name == "mavdq.control.rate_kernel":
+            raise ImportError("rate_kernel__mypyc: cannot open shared object file")
+        return None
+
+
+sys.meta_path.insert(0, Broken())
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    from mavdq.control import rate_kernel_select
+    from mavdq.config import load_controller_config
+    from mavdq.control.decoupled import DecoupledController
+    from mavdq.control.types import Reference, VehicleState
+print(rate_kernel_select.KERNEL_KIND)
+print(any("does not load" in str(w.message) for w in caught))
+controller = DecoupledController(load_controller_config(sys.argv[1]))
+hover = VehicleState((0.0, 0.0, -5.0), (0.0,) * 3, (0.0,) * 3, (0.0,) * 3)
+print(controller.update(hover, Reference(position=(1.0, 0.0, -5.0))).thrust > 0.0)
+"""
+
+
+@pytest.mark.realtime
+def test_a_rate_tick_that_does_not_load_runs_from_its_source(repo_root: Path) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-c", BROKEN_BUILD, str(repo_root / "configs" / "x650.yaml")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.strip().splitlines()
+    assert lines == ["interpreted (the compiled rate tick does not load)", "True", "True"], lines
