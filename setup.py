@@ -1,4 +1,4 @@
-"""Build hooks: ship the default configs and missions, and compile mavdq's two kernels with
+"""Build hooks: ship the default configs and missions, and compile mavdq's kernels with
 mypyc when that is possible.
 
 The top-level ``configs/*.yaml`` and ``missions/*.yaml`` stay their one source: a wheel
@@ -9,9 +9,10 @@ install finds them in the checkout instead.
 Everything else about the package is declared in pyproject.toml. The kernels are plain
 typed Python: compiled, the lockstep mock steps its physics 3-4x faster
 (src/mavdq/sim/physics/kernel.py, benchmarks/bench_plant.py) and the controller's rate
-tick answers an ATTITUDE sooner (src/mavdq/control/rate_kernel.py,
-benchmarks/bench_wire_latency.py). A build without mypyc or without a C compiler still
-installs: the kernels then run interpreted, with the same results (mavdq.compiled).
+tick and the geofence's check answer an ATTITUDE sooner (src/mavdq/control/rate_kernel.py,
+src/mavdq/service/fence_kernel.py, benchmarks/bench_wire_latency.py). A build without mypyc
+or without a C compiler still installs: the kernels then run interpreted, with the same
+results (mavdq.compiled).
 ``MAVDQ_NO_COMPILE=1`` skips the compile on purpose.
 """
 
@@ -31,6 +32,7 @@ from setuptools.command.build_py import build_py
 KERNELS = {
     "mavdq.sim.physics.kernel": "src/mavdq/sim/physics/kernel.py",
     "mavdq.control.rate_kernel": "src/mavdq/control/rate_kernel.py",
+    "mavdq.service.fence_kernel": "src/mavdq/service/fence_kernel.py",
 }
 """module -> source; beside each compiled module, <stem>.sha256 is the source it was built from"""
 # No fused multiply-add: the compiled kernel must round exactly as Python does

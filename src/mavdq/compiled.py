@@ -17,6 +17,7 @@ The interpreted source runs instead of the compiled module when
 from __future__ import annotations
 
 import hashlib
+import importlib
 import importlib.util
 import os
 import warnings
@@ -61,18 +62,18 @@ def choose(installed: Path, source: Path, forced_interpreted: bool) -> str:
     return "compiled"
 
 
-def select(
-    installed: ModuleType | None, import_error: ImportError | None, source: Path, what: str
-) -> tuple[ModuleType, str]:
-    """The module to run and how it runs, for the import of ``source`` (None when it
-    raised ``import_error``); ``what`` names it in the warnings ("physics kernel")."""
-    private = f"mavdq._source_of_{source.stem}"
-    if installed is None:
+def load(module: str, source: Path, what: str, private: str) -> tuple[ModuleType, str]:
+    """The module to run for ``module`` (its source ``source``) and how it runs; ``what``
+    names it in the warnings ("physics kernel"), ``private`` is the name the source runs
+    under when it is not the module itself."""
+    try:
+        installed = importlib.import_module(module)
+    except ImportError as exc:  # a compiled module that cannot load: the source still can
         warnings.warn(
-            f"mavdq: the compiled {what} does not load ({import_error}); running the source "
+            f"mavdq: the compiled {what} does not load ({exc}); running the source "
             "interpreted (same results, slower). Reinstall to rebuild it.",
             RuntimeWarning,
-            stacklevel=3,
+            stacklevel=2,
         )
         return load_source(private, source), f"interpreted (the compiled {what} does not load)"
     choice = choose(Path(str(installed.__file__)), source, bool(os.environ.get(ENV_INTERPRETED)))
@@ -81,7 +82,7 @@ def select(
             f"mavdq: the compiled {what} was not built from {source}; running the source "
             "interpreted (same results, slower). Reinstall (pip install -e .) to rebuild.",
             RuntimeWarning,
-            stacklevel=3,
+            stacklevel=2,
         )
     kinds = {
         "compiled": "compiled (mypyc)",
@@ -89,5 +90,5 @@ def select(
         "forced": f"interpreted ({ENV_INTERPRETED} is set)",
         "stale": f"interpreted (the compiled {what} was built from another {source.name})",
     }
-    module = installed if choice in ("compiled", "interpreted") else load_source(private, source)
-    return module, kinds[choice]
+    running = installed if choice in ("compiled", "interpreted") else load_source(private, source)
+    return running, kinds[choice]

@@ -15,10 +15,12 @@ import struct
 import subprocess
 import sys
 from collections.abc import Iterator
+from decimal import Decimal
 from math import radians
 from pathlib import Path
 from types import ModuleType
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -36,11 +38,9 @@ KERNELS: dict[str, ModuleType] = {
 
 
 def _bits(values: object) -> object:
-    """Numbers as the bit patterns of their floats (0.0 and -0.0 differ, NaN equals NaN; an
-    int the methods passed through is the float the tick made of it), recursively."""
-    if isinstance(values, bool):
-        return values
-    if isinstance(values, (float, int)):
+    """Floats as their bit patterns (0.0 and -0.0 differ, NaN equals NaN), recursively;
+    anything else as it is (an int stays an int)."""
+    if isinstance(values, float):
         return struct.pack("<d", values)
     if isinstance(values, (tuple, list)):
         return tuple(_bits(v) for v in values)
@@ -70,9 +70,10 @@ def _on(controller: DecoupledController, kernel: ModuleType) -> DecoupledControl
 def _pair(
     config: ControllerConfig, kernel: str, **kwargs: bool
 ) -> tuple[DecoupledController, DecoupledController]:
-    """(through the tick, through the methods), both as ``DecoupledController`` builds them."""
+    """(through the tick, through the methods), both as ``DecoupledController`` builds them,
+    on ``kernel``'s channel cores."""
     ticked = _on(DecoupledController(config, **kwargs), KERNELS[kernel])
-    methods = DecoupledController(config, **kwargs)
+    methods = _on(DecoupledController(config, **kwargs), KERNELS[kernel])
     methods._tick = None
     return ticked, methods
 
@@ -104,8 +105,8 @@ def _tick_both(
     for controller in pair:
         try:
             setpoint = controller.update(state, reference)
-        except ValueError as exc:
-            outcomes.append(f"refused: {exc}")
+        except (ValueError, TypeError) as exc:
+            outcomes.append(f"refused: {type(exc).__name__}: {exc}")
         else:
             assert isinstance(setpoint, RateSetpoint)
             outcomes.append(setpoint)
@@ -141,6 +142,12 @@ def test_the_paper_controller_ticks_through_the_kernel_and_the_extended_one_does
     assert DecoupledController(x650, compensate=False)._tick is not None
     assert DecoupledController(paper)._tick is None  # torque level
     assert ExtendedController(x650)._tick is None  # its own error states
+
+    class OwnBounds(DecoupledController):
+        def _angle_rate_bounds(self, angle: float) -> tuple[float, float]:
+            return -0.1, 0.1
+
+    assert OwnBounds(x650)._tick is None  # a subclass's method is never bypassed
 
 
 @pytest.mark.skipif(
@@ -212,12 +219,38 @@ def test_refusals_are_the_methods_with_their_message(x650: ControllerConfig, ker
 
 
 @pytest.mark.parametrize("kernel", list(KERNELS))
-def test_ints_where_floats_belong_tick_as_python_would(x650: ControllerConfig, kernel: str) -> None:
+def test_what_is_not_a_python_float_ticks_as_python_would(
+    x650: ControllerConfig, kernel: str
+) -> None:
+    """Ints (exact, and signed zeros Python's way), a numpy float32 (its own arithmetic), a
+    Decimal (refused by float arithmetic): the methods compute those ticks, to the bit."""
     pair = _pair(x650, kernel)
     for controller in pair:
         controller.reset(HOVER, AT_HOVER)
-    state = VehicleState((1, -2, -5), (0, 1, 0), (0, 0, 1), (0, 0, 0))  # type: ignore[arg-type]
-    _tick_both(pair, state, Reference(position=(3, 0, -6), yaw=2))  # type: ignore[arg-type]
+    ints = VehicleState((1, -2, -5), (0, 1, 0), (0, 0, 1), (0, 0, 0))  # type: ignore[arg-type]
+    _tick_both(pair, ints, Reference(position=(3, 0, -6), yaw=2))  # type: ignore[arg-type]
+    level_int = VehicleState((0.0, 0.0, 0), (0.0, 0.0, 0), (0.0, 0, 0.0), (0.0,) * 3)  # type: ignore[arg-type]
+    below = Reference(position=(-1.0, 0.0, -0.0), velocity=(-1.0, 0.0, -0.0))
+    _tick_both(pair, level_int, below)
+    big = VehicleState((0.0, 0.0, 2**53 + 1), (0.0,) * 3, (0.0,) * 3, (0.0,) * 3)  # type: ignore[arg-type]
+    _tick_both(pair, big, Reference(position=(0.0, 0.0, 1)))  # type: ignore[arg-type]
+    f32 = VehicleState((0.0, 0.0, -5.0), (0.0,) * 3, (np.float32(0.01), 0.0, 0.0), (0.0,) * 3)  # type: ignore[arg-type]
+    _tick_both(pair, f32, AT_HOVER)
+    decimal = VehicleState((Decimal("0.1"), 0.0, -5.0), (0.0,) * 3, (0.0,) * 3, (0.0,) * 3)  # type: ignore[arg-type]
+    assert "TypeError" in str(_tick_both(pair, decimal, AT_HOVER))
+    _tick_both(pair, HOVER, AT_HOVER)
+
+
+@pytest.mark.parametrize("kernel", list(KERNELS))
+def test_flags_given_as_ints_freeze_as_bools(x650: ControllerConfig, kernel: str) -> None:
+    pair = _pair(x650, kernel)
+    for controller in pair:
+        controller.reset(HOVER, AT_HOVER)
+        controller.set_frozen(1)  # type: ignore[arg-type]
+    held = pair[0].channels["x"].status.z
+    _tick_both(pair, VehicleState((1.0, 0.0, -5.0), (0.0,) * 3, (0.0,) * 3, (0.0,) * 3), AT_HOVER)
+    assert pair[0].channels["x"].status.z == held  # frozen: not advanced
+    assert pair[0].channels["x"].frozen is True
 
 
 def _floats(bound: float) -> st.SearchStrategy[float]:

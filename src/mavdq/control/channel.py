@@ -72,7 +72,7 @@ class ChannelController:
             tuple(float(v) for v in ad.ravel()),
             tuple(float(v) for v in bd[:, 0]),
             tuple(float(v) for v in bd[:, 1]),
-            compensate,
+            bool(compensate),
         )
         """the channel's state and per-tick arithmetic (:mod:`mavdq.control.rate_kernel`)"""
         # u_R = α e_1 + β u at the steady state for constant e_1 and u (reset): β = 1,
@@ -95,7 +95,7 @@ class ChannelController:
 
     @frozen.setter
     def frozen(self, frozen: bool) -> None:
-        self.core.frozen = frozen
+        self.core.frozen = bool(frozen)
 
     # ------------------------------------------------------------------ state
 

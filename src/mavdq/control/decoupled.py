@@ -35,6 +35,16 @@ from mavdq.model.channel_model import CHANNELS, GRAVITY, ChannelName, channel_mo
 from mavdq.model.error_state import angle_channel_errors, second_order_errors
 
 _TWO_PI = 2.0 * pi
+_INLINED = (
+    "update",
+    "_errors_and_feedforward",
+    "_unchecked_errors_and_feedforward",
+    "_update_rate",
+    "_height_bounds",
+    "_angle_rate_bounds",
+    "_tilt_limited",
+)
+"""the methods :class:`~mavdq.control.rate_kernel.RateTick` inlines"""
 
 
 def wrap_angle(angle: float) -> float:
@@ -108,6 +118,7 @@ class DecoupledController:
         self.input_level = config.input
         self.dt = 1.0 / config.loop_rate_hz
         self.tilt_compensation = tilt_compensation
+        """fixed at construction (the rate tick holds it)"""
         self.models = channel_models(config)
         self.channels: dict[ChannelName, ChannelController] = {
             ch: ChannelController(
@@ -155,10 +166,10 @@ class DecoupledController:
 
     def _rate_tick(self) -> RateTick | None:
         """The rate-level tick as one compiled piece (:mod:`mavdq.control.rate_kernel`),
-        over these channels' own cores; None for a subclass that changes the error states
-        (its update is this class's methods)."""
-        own = DecoupledController._unchecked_errors_and_feedforward
-        if type(self)._unchecked_errors_and_feedforward is not own:
+        over these channels' own cores; None for a subclass that overrides a method the
+        tick inlines (its update is then the methods)."""
+        cls = type(self)
+        if any(getattr(cls, name) is not getattr(DecoupledController, name) for name in _INLINED):
             return None
         ch = self.channels
         return RateTick(
@@ -180,8 +191,8 @@ class DecoupledController:
                 self._climb_bound,
                 self._descent_bound,
             ),
-            self._feedforward,
-            self.tilt_compensation,
+            bool(self._feedforward),
+            bool(self.tilt_compensation),
         )
 
     # ------------------------------------------------------------------ state
@@ -317,8 +328,12 @@ class DecoupledController:
         e_z, ff_z = second_order_errors(models["z"], height_from_ned(pz), height_from_ned(vz), up)
         # Every input but the height's unused jerk and snap reaches some error or
         # feed-forward term (NaN and inf propagate, 0·inf is NaN), so one sum tells, before
-        # any compensator moves, that all were finite.
-        if not isfinite(sum(e_x + e_y + e_yaw + e_z) + ff_x + ff_y + ff_yaw + ff_z + r3[2] + r4[2]):
+        # any compensator moves, that all were finite. Added left to right, as the rate tick
+        # adds them (sum() compensates from Python 3.12 on: another verdict near overflow).
+        total = 0.0
+        for term in (*e_x, *e_y, *e_yaw, *e_z, ff_x, ff_y, ff_yaw, ff_z, r3[2], r4[2]):
+            total += term
+        if not isfinite(total):
             raise ValueError("non-finite error state")
         errors: dict[ChannelName, tuple[float, ...]] = {"x": e_x, "y": e_y, "yaw": e_yaw, "z": e_z}
         if not self._feedforward:

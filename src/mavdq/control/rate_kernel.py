@@ -37,14 +37,18 @@ TWO_PI: Final = 2.0 * pi
 
 
 def _vec3(values: Any) -> tuple[float, float, float]:
-    """Three floats from an untyped sequence (an int converted, as Python's arithmetic
-    would): through this function's declared result, mypyc keeps them as C doubles,
-    where names unpacked from an untyped value would be untyped and box every operation."""
-    x: float
-    y: float
-    z: float
+    """Three Python floats from an untyped sequence; TypeError for anything else (an int,
+    a numpy float32, a Decimal: Python computes with those in their own arithmetic, which
+    the methods then do, so the tick refuses them rather than convert them). Through this
+    function's declared result mypyc keeps them as C doubles."""
     x, y, z = values
-    return x, y, z
+    return _float(x), _float(y), _float(z)
+
+
+def _float(value: Any) -> float:
+    if not isinstance(value, float):
+        raise TypeError(f"the rate tick takes Python floats, not {type(value).__name__}")
+    return value
 
 
 class ChannelCore:
@@ -318,8 +322,9 @@ class RateTick:
         bounds' ``u_R`` (``DecoupledController._height_bounds``), in and out.
 
         Raises ValueError for a non-finite state, reference or command, possibly after
-        a channel's :meth:`ChannelCore.command` but before any compensator advanced (the
-        controller's own update then refuses it with its own message)."""
+        a channel's :meth:`ChannelCore.command` but before any compensator advanced, and
+        TypeError for a value that is not a Python float (:func:`_vec3`): the controller's
+        own update then computes that tick, or refuses it with its own message."""
         px, py, pz = _vec3(state.position_ned)
         vx, vy, vz = _vec3(state.velocity_ned)
         roll, pitch, yaw = _vec3(state.euler)
@@ -329,9 +334,9 @@ class RateTick:
         r2x, r2y, r2z = _vec3(reference.acceleration)
         r3x, r3y, r3z = _vec3(reference.jerk)
         r4x, r4y, r4z = _vec3(reference.snap)
-        ref_yaw: float = reference.yaw
-        ref_yaw_rate: float = reference.yaw_rate
-        ref_yaw_accel: float = reference.yaw_accel
+        ref_yaw = _float(reference.yaw)
+        ref_yaw_rate = _float(reference.yaw_rate)
+        ref_yaw_accel = _float(reference.yaw_accel)
 
         # euler_rates(body_rates, roll, pitch)
         sr, cr = sin(roll), cos(roll)

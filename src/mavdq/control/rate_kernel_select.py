@@ -9,24 +9,16 @@ from typing import TYPE_CHECKING
 
 from mavdq import compiled
 
-_installed: ModuleType | None
-try:
-    from mavdq.control import rate_kernel as _installed
-except ImportError as exc:  # a compiled module that cannot load: the source still can
-    _installed = None
-    _IMPORT_ERROR: ImportError | None = exc
-else:
-    _IMPORT_ERROR = None
-
 SOURCE = Path(__file__).with_name("rate_kernel.py")
+_PRIVATE = "mavdq.control._rate_kernel_source"
 
 
 def load_source() -> ModuleType:
     """``rate_kernel.py`` executed as plain Python, whatever is installed beside it."""
-    return compiled.load_source("mavdq.control._rate_kernel_source", SOURCE)
+    return compiled.load_source(_PRIVATE, SOURCE)
 
 
-KERNEL, KERNEL_KIND = compiled.select(_installed, _IMPORT_ERROR, SOURCE, "rate tick")
+KERNEL, KERNEL_KIND = compiled.load("mavdq.control.rate_kernel", SOURCE, "rate tick", _PRIVATE)
 """The module in use, and how it runs (benchmarks print this)."""
 
 __all__ = ["KERNEL", "KERNEL_KIND", "SOURCE", "ChannelCore", "RateTick", "load_source"]

@@ -14,6 +14,11 @@ the mission's own), enforced on the reference mavdq flies.
   out, and the flight lands (:mod:`.flight` watches :meth:`FenceGuard.pushing_for`).
 
 There is no floor: landing and take-off need the ground.
+
+A tick where the vehicle is inside and nothing is clamped, nearly every tick of a flight,
+is told by a compiled copy of :meth:`Fence.clearance`, :meth:`Fence.stopping` and
+:meth:`Fence.clamp` (:mod:`.fence_kernel`, the same operations): it runs between an
+ATTITUDE and the setpoint that answers it.
 """
 
 from __future__ import annotations
@@ -21,17 +26,29 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import NamedTuple
+from pathlib import Path
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from scipy.linalg import expm
 
+from mavdq import compiled
 from mavdq.analysis import closed_loop_matrix
 from mavdq.config.schema import BoxFence, ControllerConfig, CylinderFence
 from mavdq.control.types import Reference, Vec3
 from mavdq.mission.schema import GEOFENCE_MARK
 from mavdq.model.channel_model import GRAVITY, ChannelName, channel_models
 from mavdq.service.loop import ReferenceSource
+
+QUICK_SOURCE = Path(__file__).with_name("fence_kernel.py")
+QUICK_KERNEL, QUICK_KERNEL_KIND = compiled.load(
+    "mavdq.service.fence_kernel", QUICK_SOURCE, "geofence check", "mavdq.service._fence_source"
+)
+"""The module :class:`FenceGuard`'s quick check comes from, and how it runs."""
+if TYPE_CHECKING:
+    from mavdq.service.fence_kernel import QuickCheck
+else:
+    QuickCheck = QUICK_KERNEL.QuickCheck
 
 FenceConfig = CylinderFence | BoxFence
 Motion = tuple[Vec3, Vec3]
@@ -175,6 +192,25 @@ class Fence:
             )
         return f"{where}, ceiling {c.height_max_m:g} m above take-off"
 
+    def quick_check(self, brake: FenceBrake) -> QuickCheck:
+        """:meth:`clearance`, :meth:`stopping` and :meth:`clamp` for the tick where nothing is
+        clamped, in one compiled piece (:mod:`mavdq.service.fence_kernel`)."""
+        c = self.config
+        if isinstance(c, CylinderFence):
+            limits: tuple[float, ...] = (c.radius_m, c.height_max_m, c.margin_m)
+        else:
+            limits = (
+                c.north_min_m, c.north_max_m, c.east_min_m, c.east_max_m, c.height_max_m,
+                c.margin_m,
+            )  # fmt: skip
+        walls, ceiling = brake.horizontal, brake.vertical
+        return QuickCheck(
+            isinstance(c, CylinderFence),
+            tuple(float(v) for v in limits),
+            tuple(float(v) for v in self.origin),
+            (walls.lag_s, walls.decel_m_s2, ceiling.lag_s, ceiling.decel_m_s2),
+        )
+
     def clamp(
         self, position: Vec3, margin: float, stopping: Stopping = STILL
     ) -> tuple[Vec3, tuple[bool, bool, bool]]:
@@ -314,12 +350,21 @@ class FenceGuard:
         self._stopped = False
         """this push's braking is over: the vehicle stopped"""
         self._t = 0.0
+        self._quick = fence.quick_check(brake)
 
     def __call__(self, t: float) -> tuple[str, Reference]:
         phase, reference = self.source(t)
         fence, stats = self.fence, self.stats
         self._t = t
         motion = self.vehicle()
+        quick = self._quick
+        if motion is not None and quick.passes(motion[0], motion[1], reference.position):
+            # inside, nothing to clamp: what the path below does then, in short
+            stats.closest_approach_m = min(stats.closest_approach_m, quick.clearance)
+            self._end_braking(t)
+            self._stopped = False
+            self.pushing_since = None
+            return phase, reference
         stopping = STILL
         if motion is not None:
             here, velocity = motion

@@ -11,25 +11,17 @@ from typing import Any
 from mavdq import compiled
 from mavdq.compiled import ENV_INTERPRETED, choose
 
-_installed: ModuleType | None
-try:
-    from mavdq.sim.physics import kernel as _installed
-except ImportError as exc:  # a compiled module that cannot load: the source still can
-    _installed = None
-    _IMPORT_ERROR: ImportError | None = exc
-else:
-    _IMPORT_ERROR = None
-
 SOURCE = Path(__file__).with_name("kernel.py")
+_PRIVATE = "mavdq.sim.physics._kernel_source"
 __all__ = ["ENV_INTERPRETED", "KERNEL", "KERNEL_KIND", "SOURCE", "choose", "load_source"]
 
 
 def load_source() -> ModuleType:
     """``kernel.py`` executed as plain Python, whatever is installed beside it."""
-    return compiled.load_source("mavdq.sim.physics._kernel_source", SOURCE)
+    return compiled.load_source(_PRIVATE, SOURCE)
 
 
-KERNEL, KERNEL_KIND = compiled.select(_installed, _IMPORT_ERROR, SOURCE, "physics kernel")
+KERNEL, KERNEL_KIND = compiled.load("mavdq.sim.physics.kernel", SOURCE, "physics kernel", _PRIVATE)
 """The kernel module in use, and how it runs (benchmarks print this)."""
 
 run_steps: Callable[..., Any] = KERNEL.run_steps
