@@ -31,22 +31,17 @@ is measured the same way, from the same place:
 
 What mavdq's share is made of, on a shared 2-core VM: every part of the tick runs 4-7
 times slower than back to back, after the 10 ms the process slept (bench_controller.py's
-``after idle``). Timed inside one flight there (p50, µs): state assembly 10, grid and
-mode checks 6, reference with the geofence 30, vehicle state 8, controller 54, encode
-and send 60. Tried, and not worth their cost there: the control modules compiled with
-mypyc (warm tick 8.0 → 2.9 µs, after idle only 40 → 27 µs, and no change on the wire
-beyond the spread between runs); a warm-up pass of the controller just before the tick
-(gone after 0.5 ms of sleep); spinning instead of sleeping before it (slower); sampling
-the reference after the send, for the next tick (no change: the controller is the
-cost); flight.csv and the tlog written only at the end (no change). What does move it,
-measured on modified copies of the ``compute`` client: the whole control step after the
-send is 1.03× the bare loop (so the control step is all of ``compute``'s excess), and
-the paper's rate-level tick written as one mypyc-compiled class of float fields (a
-feasibility copy, not the controller) is 1.05× where ``compute`` is 1.15× and mavdq
-1.46× in the same round: one call after 10 ms idle took 41-48 µs compiled (84-94
-interpreted; 20 µs of it building the arguments) against 125-154 µs for the controller's
-state and update, and 1.1 against 16-18 µs warm. The rest of mavdq's excess is its
-receive path, state assembly, geofence and grid, in Python.
+``after idle``). Since the paper controller's rate tick and the geofence's check run
+compiled (control/rate_kernel.py, service/fence_kernel.py), timed inside one hover at
+100 Hz (p50, µs, two flights): decode 21-38, dispatch to the loop 11-16, state assembly
+12-15, grid and mode checks 3-4, reference with the geofence 37-39, vehicle state 11,
+controller 24-25 (75-83 before), message and encode 29-30, ``sendto`` 52-63. The bare loop
+pays decode, encode and ``sendto`` too. Tried, and not worth their cost there: a warm-up
+pass of the controller just before the tick (gone after 0.5 ms of sleep); spinning
+instead of sleeping before it (slower); sampling the reference after the send, for the
+next tick (no change); flight.csv and the tlog written only at the end (no change). The
+whole control step after the send (a tick late: not an option, measured only to bound
+it) was 1.03× the bare loop.
 
 Run: ``python benchmarks/bench_wire_latency.py [--seconds 30] [--rounds 1]
 [--clients mavdq bare mavsdk compute]``.
