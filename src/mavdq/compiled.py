@@ -1,8 +1,9 @@
 """Which form of a compiled module runs: the mypyc build when it is current, else its source.
 
 ``pip install`` compiles mavdq's kernels with mypyc when it can (setup.py): the plant's
-stepping kernel (:mod:`mavdq.sim.physics.kernel`) and the controller's rate tick
-(:mod:`mavdq.control.rate_kernel`). Each is plain typed Python that does the same IEEE
+stepping kernel (:mod:`mavdq.sim.physics.kernel`), the controller's rate tick
+(:mod:`mavdq.control.rate_kernel`) and the geofence's quick check
+(:mod:`mavdq.service.fence_kernel`). Each is plain typed Python that does the same IEEE
 operations in the same order compiled or not, so the choice changes speed, never a result.
 
 The interpreted source runs instead of the compiled module when

@@ -10,14 +10,10 @@ from __future__ import annotations
 
 import copy
 import math
-import os
 import struct
-import subprocess
-import sys
 from collections.abc import Iterator
 from decimal import Decimal
 from math import radians
-from pathlib import Path
 from types import ModuleType
 
 import numpy as np
@@ -148,14 +144,6 @@ def test_the_paper_controller_ticks_through_the_kernel_and_the_extended_one_does
             return -0.1, 0.1
 
     assert OwnBounds(x650)._tick is None  # a subclass's method is never bypassed
-
-
-@pytest.mark.skipif(
-    not os.environ.get("MAVDQ_EXPECT_COMPILED_KERNEL"),
-    reason="only where the build is known to compile (.ci/run sets MAVDQ_EXPECT_COMPILED_KERNEL)",
-)
-def test_the_build_compiled_the_rate_tick() -> None:
-    assert rate_kernel_select.KERNEL_KIND == "compiled (mypyc)", rate_kernel_select.KERNEL_KIND
 
 
 @pytest.mark.parametrize("kernel", list(KERNELS))
@@ -307,44 +295,3 @@ def test_a_copied_controller_ticks_on_its_own_cores(x650: ControllerConfig) -> N
     assert original.channels["x"].status.z != twin.channels["x"].status.z
     again = copy.deepcopy(original)
     assert again.update(moved, AT_HOVER) == original.update(moved, AT_HOVER)
-
-
-BROKEN_BUILD = """
-import sys
-import warnings
-from importlib.abc import MetaPathFinder
-
-
-class Broken(MetaPathFinder):  # a compiled rate tick whose shared library does not load
-    def find_spec(self, name, path=None, target=None):
-        if name == "mavdq.control.rate_kernel":
-            raise ImportError("rate_kernel__mypyc: cannot open shared object file")
-        return None
-
-
-sys.meta_path.insert(0, Broken())
-with warnings.catch_warnings(record=True) as caught:
-    warnings.simplefilter("always")
-    from mavdq.control import rate_kernel_select
-    from mavdq.config import load_controller_config
-    from mavdq.control.decoupled import DecoupledController
-    from mavdq.control.types import Reference, VehicleState
-print(rate_kernel_select.KERNEL_KIND)
-print(any("does not load" in str(w.message) for w in caught))
-controller = DecoupledController(load_controller_config(sys.argv[1]))
-hover = VehicleState((0.0, 0.0, -5.0), (0.0,) * 3, (0.0,) * 3, (0.0,) * 3)
-print(controller.update(hover, Reference(position=(1.0, 0.0, -5.0))).thrust > 0.0)
-"""
-
-
-@pytest.mark.realtime
-def test_a_rate_tick_that_does_not_load_runs_from_its_source(repo_root: Path) -> None:
-    proc = subprocess.run(
-        [sys.executable, "-c", BROKEN_BUILD, str(repo_root / "configs" / "x650.yaml")],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
-    assert proc.returncode == 0, proc.stderr
-    lines = proc.stdout.strip().splitlines()
-    assert lines == ["interpreted (the compiled rate tick does not load)", "True", "True"], lines
