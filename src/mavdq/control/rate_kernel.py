@@ -1,8 +1,8 @@
 """The paper's rate-level tick as one piece of straight-line float code, compiled at install.
 
-Two classes, both plain typed Python that imports nothing but ``math``, so that mypyc
-compiles them to C when the package is installed (setup.py), as it does the plant's
-stepping kernel (:mod:`mavdq.sim.physics.kernel`):
+Two classes, both plain typed Python that imports only ``math``, ``copy`` and ``typing``,
+so that mypyc compiles them to C when the package is installed (setup.py), as it does the
+plant's stepping kernel (:mod:`mavdq.sim.physics.kernel`):
 
 * :class:`ChannelCore`: one channel's per-tick arithmetic and its state: the command
   ``u = u_N + u_R + u_ff`` within its limits (Eqs. 5-6, ``u_R = g (z_n - e_1)`` of
@@ -37,10 +37,11 @@ TWO_PI: Final = 2.0 * pi
 
 
 def _vec3(values: Any) -> tuple[float, float, float]:
-    """Three Python floats from an untyped sequence; TypeError for anything else (an int,
-    a numpy float32, a Decimal: Python computes with those in their own arithmetic, which
-    the methods then do, so the tick refuses them rather than convert them). Through this
-    function's declared result mypyc keeps them as C doubles."""
+    """Three Python floats (``float`` or a subclass such as ``numpy.float64``, whose
+    arithmetic is a double's) from an untyped sequence; TypeError for anything else (an
+    int, a numpy float32, a Decimal: Python computes with those in their own arithmetic,
+    which the methods then do, so the tick refuses them rather than convert them). Through
+    this function's declared result mypyc keeps them as C doubles."""
     x, y, z = values
     return _float(x), _float(y), _float(z)
 
@@ -52,7 +53,10 @@ def _float(value: Any) -> float:
 
 
 class ChannelCore:
-    """One channel's gains, compensator coefficients and state, for order 2 or 4."""
+    """One channel's gains, compensator coefficients and state, for order 2 or 4.
+
+    Its methods take floats: compiled, an int argument arrives as the double of its value
+    (the same value; interpreted it stays an int, and the results are equal)."""
 
     def __init__(
         self,

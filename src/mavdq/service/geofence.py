@@ -337,10 +337,10 @@ class FenceGuard:
         vehicle: Callable[[], Motion | None],
         brake: FenceBrake,
     ) -> None:
-        self.fence = fence
+        self._fence = fence
+        self._brake = brake
         self.source = source
         self.vehicle = vehicle
-        self.brake = brake
         self.stats = FenceStats()
         self.pushing_since: float | None = None
         """mission time the current breach began (None: nothing pushes out now)"""
@@ -351,6 +351,16 @@ class FenceGuard:
         """this push's braking is over: the vehicle stopped"""
         self._t = 0.0
         self._quick = fence.quick_check(brake)
+
+    @property
+    def fence(self) -> Fence:
+        """Fixed at construction: the quick check holds a copy of its figures."""
+        return self._fence
+
+    @property
+    def brake(self) -> FenceBrake:
+        """Fixed at construction, as :attr:`fence` is."""
+        return self._brake
 
     def __call__(self, t: float) -> tuple[str, Reference]:
         phase, reference = self.source(t)
