@@ -57,6 +57,13 @@ class OptionalBuildExt(build_ext):
     when one fails, none is kept, so a half-built kernel can never be imported.
     """
 
+    def finalize_options(self) -> None:
+        super().finalize_options()
+        if not self.parallel:
+            # One extension per core at a time: each kernel compiles mypyc's runtime with
+            # it, so the three take 19 s one after the other and 10-11 s on two cores.
+            self.parallel = True
+
     def run(self) -> None:
         self._failed = False
         try:
@@ -129,7 +136,7 @@ def _ext_modules() -> list[Any]:
         _warn(exc)
         return []
     try:
-        # The kernels import only ``math`` and ``typing``: mypy need not (and, without the
+        # The kernels import only the standard library: mypy need not (and, without the
         # runtime dependencies in the build environment, cannot) analyse the rest of
         # mavdq. Each is its own group: one shared library per kernel, as if alone.
         extensions = mypycify(

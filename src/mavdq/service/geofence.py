@@ -364,7 +364,7 @@ class FenceGuard:
 
     def __call__(self, t: float) -> tuple[str, Reference]:
         phase, reference = self.source(t)
-        fence, stats = self.fence, self.stats
+        fence, stats = self._fence, self.stats
         self._t = t
         motion = self.vehicle()
         quick = self._quick
@@ -390,7 +390,7 @@ class FenceGuard:
                 target, _ = fence.clamp(here, self._margin)
                 held = Reference(position=target, yaw=reference.yaw)
                 return self._pushing(t, f"{phase}{GEOFENCE_MARK}", held)
-            stopping = fence.stopping(here, velocity, self.brake)
+            stopping = fence.stopping(here, velocity, self._brake)
         position, moved = fence.clamp(reference.position, self._margin, stopping)
         if not any(moved):
             self._end_braking(t)
