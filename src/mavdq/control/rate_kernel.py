@@ -20,7 +20,7 @@ plant's stepping kernel (:mod:`mavdq.sim.physics.kernel`):
 
 Why: the tick runs between an ATTITUDE's arrival and the setpoint that answers it, after
 the process slept most of a period, with its caches cold. There the controller's methods
-cost ~130 µs where this class costs ~40 compiled (benchmarks/bench_controller.py's
+cost ~120 µs where this class costs ~60 compiled (benchmarks/bench_controller.py's
 ``after idle``), and that span is what the autopilot waits for
 (benchmarks/bench_wire_latency.py). Compiled or interpreted, the operations are the same
 IEEE ones in the same order (the build keeps the C compiler from fusing them), so which

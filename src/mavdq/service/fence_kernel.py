@@ -23,7 +23,7 @@ def _floats(values: Any) -> bool:
     return (
         isinstance(values[0], float)
         and isinstance(values[1], float)
-        and (isinstance(values[2], float))
+        and isinstance(values[2], float)
     )
 
 
