@@ -9,6 +9,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import signal
+import subprocess
+import sys
+import threading
 import time
 from pathlib import Path
 
@@ -190,6 +195,79 @@ def test_a_stopped_local_campaign_hands_on_every_flight_that_finished(tmp_path: 
         run_local(plan, specs, workers=2, on_row=on_row)
     # The other worker's flight at least, and the one queued behind each (call queue).
     assert len(seen) >= 2 and len(set(seen)) == len(seen) < len(specs), seen
+
+
+@pytest.mark.realtime  # a process pool
+def test_a_signal_to_the_local_pool_is_a_stop_at_its_loop_that_keeps_the_flights_in_progress(
+    tmp_path: Path,
+) -> None:
+    """SIGTERM as the first row arrives: the pool's handler only counts it, and the pool's
+    loop raises KeyboardInterrupt once the flights in the workers have flown to their end
+    and reached ``on_row``; the process's own handler is back afterwards."""
+    plan = _plan(tmp_path, ("paper",), ("calm",), tuple(range(8)))
+    seen: list[int] = []
+
+    def on_row(index: int, row: Row) -> None:
+        seen.append(index)
+        if len(seen) == 1:
+            signal.raise_signal(signal.SIGTERM)  # to the handler run_local installed
+
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(KeyboardInterrupt):
+        run_local(plan, plan.flights(), workers=2, on_row=on_row)
+    assert signal.getsignal(signal.SIGTERM) is before
+    assert len(seen) >= 2 and len(set(seen)) == len(seen) < 8, seen
+
+
+@pytest.mark.realtime  # a process pool, and a timer thread that signals this process
+@pytest.mark.parametrize("delay_s", [0.05, 0.3])
+def test_ctrl_c_while_the_local_pool_starts_is_a_keyboard_interrupt_and_nothing_else(
+    tmp_path: Path, delay_s: float
+) -> None:
+    """Ctrl-C at any moment of the pool's start (the fork server, the manager thread, the
+    first submits) ends the campaign with KeyboardInterrupt: raised from the signal
+    handler in the middle of concurrent.futures it left the pool half-started, and its
+    shutdown failed with "cannot join thread before it is started"."""
+    plan = _plan(tmp_path, ("paper",), ("calm",), tuple(range(6)))
+    timer = threading.Timer(delay_s, os.kill, (os.getpid(), signal.SIGINT))
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            timer.start()
+            run_local(plan, plan.flights(), workers=2)
+    finally:
+        timer.cancel()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+STOPPED_IN_AN_EXEC = """
+import signal, sys
+from mavdq.campaign.pool import StopRequest, handling_signals
+
+stop = StopRequest()
+try:
+    with handling_signals(stop):
+        # where a signal often lands while a module imports: the exec that makes a
+        # dataclass's __init__ or a named tuple's __new__
+        exec("import signal; signal.raise_signal(signal.SIGTERM)")
+        stop.check()
+except KeyboardInterrupt:
+    sys.exit(130)
+"""
+
+
+@pytest.mark.realtime  # a Python subprocess
+def test_a_stop_that_lands_in_an_exec_still_exits_130_not_by_sigint(tmp_path: Path) -> None:
+    """Run as ``python -m`` (as ``python -m mavdq compare`` is), a KeyboardInterrupt
+    raised by a signal handler inside ``exec`` marks the interpreter, and it ends by
+    SIGINT (-2) even though the interrupt was caught and the program exits 130: CPython's
+    flag for an unhandled Ctrl-C is set where the exec's code returns. The campaign's
+    handler raises nothing, so the exit is the program's own."""
+    (tmp_path / "stopped_in_an_exec.py").write_text(STOPPED_IN_AN_EXEC)
+    ran = subprocess.run(
+        [sys.executable, "-m", "stopped_in_an_exec"],
+        cwd=tmp_path, capture_output=True, text=True, timeout=60.0, check=False,
+    )  # fmt: skip
+    assert ran.returncode == 130, (ran.returncode, ran.stderr)
 
 
 @pytest.mark.realtime  # a Dask cluster: processes and loopback sockets

@@ -39,6 +39,8 @@ OnRow = Callable[[int, Row], None]
 PRELOAD = ("mavdq.campaign.run", "mavdq.service.runner", "mavdq.service.lockstep",
            "mavdq.sim.autopilot", "mavdq.sim.physics", "mavdq.control.registry")  # fmt: skip
 """what the fork server imports once, so that no worker imports it again"""
+STOP_POLL_S = 0.1
+"""how often the local pool's loop looks whether a signal asked it to stop"""
 CONNECT_TIMEOUT_S = 10.0
 """how long to wait for the Dask scheduler before giving up (exit 2)"""
 
@@ -58,31 +60,47 @@ def run_local(
     workers: int,
     log_root: str | None = None,
     on_row: OnRow | None = None,
+    stop: StopRequest | None = None,
 ) -> list[Row]:
-    """Fly ``specs`` on ``workers`` local processes; their rows, in ``specs``' order."""
+    """Fly ``specs`` on ``workers`` local processes; their rows, in ``specs``' order.
+    ``stop``: the caller's, which already takes the signals (:func:`handling_signals`);
+    without one, the pool takes them from before it starts to after it has shut down."""
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     if not specs:
         return []
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(list(PRELOAD))
     rows: list[Row | None] = [None] * len(specs)
-    with (
-        ProcessPoolExecutor(
-            max_workers=max(1, min(workers, len(specs))),
-            mp_context=context,
-            initializer=init_worker,
-            initargs=(plan, log_root),
-        ) as pool,
-        _stopped_by_signals(pool),
-    ):
+    with contextlib.ExitStack() as stack:
+        if stop is None:
+            stop = StopRequest()
+            stack.enter_context(handling_signals(stop))
+        stop.check()
+        pool = stack.enter_context(
+            ProcessPoolExecutor(
+                max_workers=max(1, min(workers, len(specs))),
+                mp_context=context,
+                initializer=init_worker,
+                initargs=(plan, log_root),
+            )
+        )
+        stop.pool = pool
         futures: dict[Future[Row], int] = {}
         try:
             for i, spec in enumerate(specs):
+                if stop.requested():
+                    break
                 futures[pool.submit(fly_in_worker, spec)] = i
-            for future in as_completed(futures):
-                _arrived(rows, futures[future], future.result(), on_row)
+            pending = set(futures)
+            while pending and not stop.requested():
+                done, pending = wait(pending, timeout=STOP_POLL_S, return_when=FIRST_COMPLETED)
+                if stop.requested():  # before the results: a second signal broke the pool
+                    break
+                for future in sorted(done, key=futures.__getitem__):
+                    _arrived(rows, futures[future], future.result(), on_row)
+            stop.check()
         except BaseException:
             # The flights in progress, and those already handed to a worker, still run to
             # their end here: keep what they flew.
@@ -91,6 +109,8 @@ def run_local(
                 rows, futures.items(), on_row, lambda f: not f.cancelled() and f.exception() is None
             )
             raise
+        finally:
+            stop.pool = None
     return _complete(rows)
 
 
@@ -107,39 +127,77 @@ def handling_signals(
     """``handler`` takes the signals ``numbers`` while the block lasts, and the previous
     handlers are back after it. A signal the process ignores stays ignored (``nohup``, a
     background job's SIGINT). Only the main thread can take signals: elsewhere nothing
-    changes."""
+    changes. The signals wait while the handlers change hands, so one that comes then is
+    taken whole by the old handler or by the new, and an exception the old one raises
+    leaves no handler half-installed."""
     previous: dict[int, Any] = {}
-    if threading.current_thread() is threading.main_thread():
-        for number in numbers:
-            if signal.getsignal(number) is not signal.SIG_IGN:
-                previous[number] = signal.signal(number, handler)
+    taking = threading.current_thread() is threading.main_thread()
     try:
+        if taking:
+            with _signals_held(numbers):
+                for number in numbers:
+                    if signal.getsignal(number) is not signal.SIG_IGN:
+                        previous[number] = signal.signal(number, handler)
         yield
     finally:
-        for number, before in previous.items():
-            signal.signal(number, before)
+        if previous:
+            with _signals_held(numbers):
+                for number, before in previous.items():
+                    signal.signal(number, before)
 
 
-def _stopped_by_signals(pool: ProcessPoolExecutor) -> contextlib.AbstractContextManager[None]:
-    """Ctrl-C, SIGTERM (``timeout``, a batch scheduler, CI's cancel) or SIGHUP stop the
-    campaign: the first raises KeyboardInterrupt, and the flights in progress fly to their
-    end to be kept; another kills the workers, and the campaign ends at once with the
-    rows it has. (The workers are out of the terminal's process group, so nothing else
-    stops them.)"""
-    stops = 0
+@contextlib.contextmanager
+def _signals_held(numbers: Sequence[int]) -> Iterator[None]:
+    """``numbers`` blocked for this thread while the block lasts; one that came meanwhile
+    is delivered when it ends (where there is no signal mask, nothing is held)."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, ())  # the mask, unchanged
+    try:
+        signal.pthread_sigmask(signal.SIG_BLOCK, numbers)
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, before)
 
-    def on_signal(signum: int, frame: FrameType | None) -> None:
-        nonlocal stops
-        stops += 1
-        if stops == 1:
+
+class StopRequest:
+    """A campaign's signal handler (:func:`handling_signals`). Ctrl-C, SIGTERM
+    (``timeout``, a batch scheduler, CI's cancel) or SIGHUP stop the campaign: the first
+    is counted here, and the campaign's code raises KeyboardInterrupt where it looks
+    (:meth:`check`; the pools every :data:`STOP_POLL_S`); the flights in progress fly to
+    their end to be kept. Another kills the local pool's workers, and the campaign ends at
+    once with the rows it has. (The workers are out of the terminal's process group, so
+    nothing else stops them.)
+
+    The handler raises nothing itself. Raised from a signal handler, a KeyboardInterrupt
+    lands on whatever line the main thread is on: inside concurrent.futures it left the
+    pool half-started (its shutdown then failed, "cannot join thread before it is
+    started": exit 2), and inside the ``exec`` that makes a dataclass or a named tuple
+    while a module imports it made CPython end the process by SIGINT at exit, even though
+    the interrupt was caught and the command returned 130."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.pool: ProcessPoolExecutor | None = None
+
+    def __call__(self, signum: int, frame: FrameType | None) -> None:
+        self.count += 1
+        if self.count > 1 and self.pool is not None:
+            # No public way before Python 3.14 (ProcessPoolExecutor.kill_workers).
+            processes: dict[int, Any] = getattr(self.pool, "_processes", None) or {}
+            for process in list(processes.values()):
+                with contextlib.suppress(OSError):
+                    process.kill()
+
+    def requested(self) -> bool:
+        """Whether a signal asked to stop (a call: a signal may come between two looks)."""
+        return self.count > 0
+
+    def check(self) -> None:
+        """KeyboardInterrupt here, if a signal asked to stop."""
+        if self.requested():
             raise KeyboardInterrupt
-        # No public way before Python 3.14 (ProcessPoolExecutor.kill_workers).
-        processes: dict[int, Any] = getattr(pool, "_processes", None) or {}
-        for process in list(processes.values()):
-            with contextlib.suppress(OSError):
-                process.kill()
-
-    return handling_signals(on_signal)
 
 
 def run_cluster(
@@ -149,9 +207,13 @@ def run_cluster(
     address: str,
     log_root: str | None = None,
     on_row: OnRow | None = None,
+    stop: StopRequest | None = None,
 ) -> list[Row]:
-    """Fly ``specs`` on the Dask cluster at ``address``; their rows, in ``specs``' order."""
+    """Fly ``specs`` on the Dask cluster at ``address``; their rows, in ``specs``' order.
+    ``stop``: as :func:`run_local`'s. A stop while the client connects acts once it has
+    connected or given up (:data:`CONNECT_TIMEOUT_S`)."""
     import importlib
+    import time
 
     try:
         # Through Any: distributed's API is only partly typed (mypy strict would refuse
@@ -163,25 +225,37 @@ def run_cluster(
         ) from None
     if not specs:
         return []
-    try:
-        client = distributed.Client(address, timeout=CONNECT_TIMEOUT_S)
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise UserError(f"--cluster {address}: no Dask scheduler answered ({exc})") from None
     rows: list[Row | None] = [None] * len(specs)
-    with client:
-        shared = client.scatter(plan, broadcast=True)
-        futures = [client.submit(fly_one, shared, spec, log_root, pure=False) for spec in specs]
-        index = {future.key: i for i, future in enumerate(futures)}
+    with contextlib.ExitStack() as stack:
+        if stop is None:
+            stop = StopRequest()
+            stack.enter_context(handling_signals(stop))
+        stop.check()
         try:
-            for future in distributed.as_completed(futures):
-                _arrived(rows, index[future.key], future.result(), on_row)
-        except BaseException:
-            # The finished ones first: cancelling marks every future it is given as
-            # cancelled, finished or not, and their rows could no longer be fetched.
-            finished = [(f, i) for i, f in enumerate(futures) if f.status == "finished"]
-            client.cancel([f for f in futures if f.status != "finished"])
-            _late(rows, finished, on_row, lambda f: True)
-            raise
+            client = distributed.Client(address, timeout=CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise UserError(f"--cluster {address}: no Dask scheduler answered ({exc})") from None
+        with client:
+            shared = client.scatter(plan, broadcast=True)
+            futures = [client.submit(fly_one, shared, spec, log_root, pure=False) for spec in specs]
+            index = {future.key: i for i, future in enumerate(futures)}
+            try:
+                arriving = distributed.as_completed(futures)
+                while not arriving.is_empty():
+                    stop.check()
+                    if not arriving.has_ready():
+                        time.sleep(STOP_POLL_S)
+                        continue
+                    for future in arriving.next_batch(block=False):
+                        _arrived(rows, index[future.key], future.result(), on_row)
+                stop.check()
+            except BaseException:
+                # The finished ones first: cancelling marks every future it is given as
+                # cancelled, finished or not, and their rows could no longer be fetched.
+                finished = [(f, i) for i, f in enumerate(futures) if f.status == "finished"]
+                client.cancel([f for f in futures if f.status != "finished"])
+                _late(rows, finished, on_row, lambda f: True)
+                raise
     return _complete(rows)
 
 

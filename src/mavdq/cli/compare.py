@@ -22,10 +22,9 @@ from mavdq.control.names import CONTROLLER_NAMES
 from mavdq.errors import UserError
 
 if TYPE_CHECKING:
-    from types import FrameType
-
     from mavdq.campaign.files import Campaign
     from mavdq.campaign.plan import CampaignPlan
+    from mavdq.campaign.pool import StopRequest
     from mavdq.campaign.run import Row
     from mavdq.cli.common import Subparsers
 
@@ -231,22 +230,11 @@ def _out_dir(args: argparse.Namespace) -> tuple[Path, list[Path]]:
     return out, made
 
 
-def _terminate_as_interrupt() -> contextlib.AbstractContextManager[None]:
-    """SIGTERM and SIGHUP (unless ignored) stop the campaign as Ctrl-C does, from before
-    its folder is made: one stopped while it starts leaves nothing behind either. (The
-    local pool takes the signals over while it runs: mavdq.campaign.pool.)"""
-    import signal
-
-    from mavdq.campaign.pool import handling_signals
-
-    def interrupt(signum: int, frame: FrameType | None) -> None:
-        raise KeyboardInterrupt
-
-    return handling_signals(interrupt, (signal.SIGTERM, signal.SIGHUP))
-
-
-def fly_campaign(args: argparse.Namespace, plan: CampaignPlan, out: Path) -> Campaign:
-    """Every flight of ``plan``, with a progress bar on stderr; the campaign."""
+def fly_campaign(
+    args: argparse.Namespace, plan: CampaignPlan, out: Path, stop: StopRequest | None = None
+) -> Campaign:
+    """Every flight of ``plan``, with a progress bar on stderr; the campaign. ``stop``:
+    the signal handler the caller installed (:func:`~mavdq.campaign.pool.run_local`)."""
     import time
     from importlib.metadata import version
 
@@ -302,9 +290,10 @@ def fly_campaign(args: argparse.Namespace, plan: CampaignPlan, out: Path) -> Cam
         try:
             if args.cluster:
                 rows = run_cluster(plan, specs, address=args.cluster, log_root=log_root,
-                                   on_row=keep)  # fmt: skip
+                                   on_row=keep, stop=stop)  # fmt: skip
             else:
-                rows = run_local(plan, specs, workers=workers, log_root=log_root, on_row=keep)
+                rows = run_local(plan, specs, workers=workers, log_root=log_root, on_row=keep,
+                                 stop=stop)  # fmt: skip
         except BaseException as exc:
             # Ctrl-C or a worker that died: what was flown is kept, then the cause goes on.
             _keep_partial(out, plan, [arrived[i] for i in sorted(arrived)], len(specs), started)
@@ -347,6 +336,7 @@ def _keep_partial(
 
 def run(args: argparse.Namespace) -> int:
     from mavdq.campaign import files
+    from mavdq.campaign.pool import StopRequest, handling_signals
     from mavdq.campaign.table import ERROR_SET_NAMES, aggregate, render
     from mavdq.cli.common import table_console
 
@@ -360,10 +350,15 @@ def run(args: argparse.Namespace) -> int:
             print(f"mavdq: compare: {args.from_dir}: {missing}", file=sys.stderr)
         return 1 if any(row["error"] for row in campaign.rows) else 0
     plan = build_plan(args)
-    with _terminate_as_interrupt():
+    # A signal from here to the end of the flights stops the campaign as Ctrl-C does, from
+    # before its folder is made (one stopped while it starts leaves nothing behind), and
+    # raises nowhere but at StopRequest.check: mavdq.campaign.pool.
+    stop = StopRequest()
+    with handling_signals(stop):
         out, made = _out_dir(args)
         try:
-            campaign = fly_campaign(args, plan, out)
+            stop.check()
+            campaign = fly_campaign(args, plan, out, stop)
         except BaseException:
             with contextlib.suppress(OSError):  # only while empty: no flight was kept
                 for folder in made:
