@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import asyncio
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -83,3 +84,50 @@ def test_a_batch_of_packets_per_select_flies_the_same_flight(
     assert batched["selects"] < batched["packets"] / 2  # most came in batches (1183 / 5426)
     assert batched_csv == single_csv
     assert batched_tlog == single_tlog
+
+
+def test_file_io_run_inline_flies_the_same_flight_as_in_a_worker_thread(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, counts: Counter[str]
+) -> None:
+    """Unpaced, the flight log's writes run in ``run_in_executor`` itself: the same
+    flight.csv and tlog, bit for bit, as with the writes in the executor's thread, and no
+    worker thread is asked for."""
+    handed: Counter[str] = Counter()
+    to_executor = asyncio.BaseEventLoop.run_in_executor
+
+    def counting(self: asyncio.BaseEventLoop, executor: Any, func: Any, *args: Any) -> Any:
+        handed["executor"] += 1
+        return to_executor(self, executor, func, *args)
+
+    monkeypatch.setattr(asyncio.BaseEventLoop, "run_in_executor", counting)
+    inline_csv, inline_tlog = _flown(tmp_path, "inline", "default", counts)
+    assert handed["executor"] == 0
+    monkeypatch.setattr(lockstep, "INLINE_FILE_IO", False)
+    threaded_csv, threaded_tlog = _flown(tmp_path, "threaded", "default", counts)
+    assert handed["executor"] > 10  # the open, the header, the flushes, the close
+    assert inline_csv == threaded_csv
+    assert inline_tlog == threaded_tlog
+
+
+def test_an_inline_file_operation_that_fails_raises_where_it_is_awaited() -> None:
+    """As the executor's future would: the error reaches the coroutine, the loop goes on."""
+    from mavdq.service.lockstep import LockstepTransport, VirtualTimeEventLoop
+    from mavdq.sim.autopilot import build_autopilot
+    from mavdq.sim.lockstep import LockstepMock
+
+    loop = VirtualTimeEventLoop(LockstepTransport(LockstepMock(build_autopilot("px4"))))
+
+    def full_disk() -> None:
+        raise OSError(28, "No space left on device")
+
+    async def write() -> str:
+        try:
+            await loop.run_in_executor(None, full_disk)
+        except OSError as exc:
+            return str(exc.strerror)
+        return "no error"
+
+    try:
+        assert loop.run_until_complete(write()) == "No space left on device"
+    finally:
+        loop.close()

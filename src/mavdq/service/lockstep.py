@@ -31,6 +31,9 @@ IDLE_ADVANCE_S = 0.05
 """With nothing scheduled, run the simulation this far ahead before looking again."""
 _MAXIMUM_SELECT_TIMEOUT: float = asyncio.base_events.MAXIMUM_SELECT_TIMEOUT  # type: ignore[attr-defined]
 """the cap ``BaseEventLoop._run_once`` puts on a select's timeout (24 h)"""
+INLINE_FILE_IO = True
+"""Unpaced, file I/O runs in :meth:`VirtualTimeEventLoop.run_in_executor` itself, not in
+a worker thread (tests/service/test_lockstep.py flies both ways)."""
 MAX_BATCH = 64
 """Packets one ``select`` delivers at most before the loop looks at its real file
 descriptors again (a signal's wake-up, the self-pipe)."""
@@ -62,7 +65,8 @@ class LockstepTransport:
 class _SimulatingSelector(selectors.BaseSelector):
     """ "Waiting" means advancing the simulation, except while a worker thread runs.
 
-    File I/O (aiofiles) runs in the loop's executor. Were the simulation to run on
+    Paced, file I/O (aiofiles) runs in the loop's executor (unpaced it runs in
+    :meth:`VirtualTimeEventLoop.run_in_executor` itself). Were the simulation to run on
     while a write is in flight, how far it got would depend on the wall clock and
     the flight would not be deterministic; so with work in flight the selector
     waits for real on the loop's self-pipe (where finished work is announced) and
@@ -72,7 +76,8 @@ class _SimulatingSelector(selectors.BaseSelector):
     def __init__(self, transport: LockstepTransport, pace: bool) -> None:
         self._transport = transport
         self._real = selectors.DefaultSelector()
-        self._pace = pace
+        self.pace = pace
+        """waiting for the wall clock to catch up (``mavdq fly --realtime``)"""
         self.loop: asyncio.BaseEventLoop | None = None
         """the loop this selector serves (set by it): read to batch deliveries"""
         self.batch = 1 if pace else MAX_BATCH
@@ -100,7 +105,7 @@ class _SimulatingSelector(selectors.BaseSelector):
         mock = self._transport.mock
         horizon = IDLE_ADVANCE_S if timeout is None else max(0.0, timeout)
         item = mock.next_packet(mock.now + horizon)
-        if self._pace:
+        if self.pace:
             lag = (mock.now - self._virtual0) - (time.monotonic() - self._wall0)
             if lag > 0:
                 time.sleep(lag)
@@ -171,6 +176,18 @@ class VirtualTimeEventLoop(asyncio.SelectorEventLoop):
         func: Callable[[*_Ts], _T],
         *args: *_Ts,
     ) -> asyncio.Future[_T]:
+        """File I/O (aiofiles), the one blocking work a flight hands to an executor:
+        unpaced, run here and now, since the virtual clock stands still for it either way
+        and a worker thread's round trip (its wake-up, the self-pipe, the GIL) was ~8 % of
+        a logged lockstep flight's CPU; paced, in the executor, so that a slow disk does
+        not hold the loop that keeps the wall-clock rate."""
+        if INLINE_FILE_IO and not self._simulating.pace:
+            ran: asyncio.Future[_T] = self.create_future()
+            try:
+                ran.set_result(func(*args))
+            except Exception as exc:  # as the executor's future would carry it
+                ran.set_exception(exc)
+            return ran
         future = super().run_in_executor(executor, func, *args)
         self._simulating.in_flight += 1
 
