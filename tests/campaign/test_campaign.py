@@ -21,7 +21,7 @@ import pytest
 
 from mavdq.campaign import files
 from mavdq.campaign.plan import CampaignPlan, FlightSpec, MissionInput
-from mavdq.campaign.pool import run_cluster, run_local
+from mavdq.campaign.pool import StopRequest, handling_signals, run_cluster, run_local
 from mavdq.campaign.run import COLUMNS, Row, failed_row, fly_one, report_row
 from mavdq.campaign.table import aggregate, render
 from mavdq.config import load_controller_config
@@ -227,15 +227,20 @@ def test_ctrl_c_while_the_local_pool_starts_is_a_keyboard_interrupt_and_nothing_
     """Ctrl-C at any moment of the pool's start (the fork server, the manager thread, the
     first submits) ends the campaign with KeyboardInterrupt: raised from the signal
     handler in the middle of concurrent.futures it left the pool half-started, and its
-    shutdown failed with "cannot join thread before it is started"."""
+    shutdown failed with "cannot join thread before it is started". The caller's handler
+    (as compare's) takes the signal from before the timer starts to after it is done."""
     plan = _plan(tmp_path, ("paper",), ("calm",), tuple(range(6)))
+    stop = StopRequest()
     timer = threading.Timer(delay_s, os.kill, (os.getpid(), signal.SIGINT))
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            timer.start()
-            run_local(plan, plan.flights(), workers=2)
-    finally:
-        timer.cancel()
+    with handling_signals(stop):
+        timer.start()
+        try:
+            with pytest.raises(KeyboardInterrupt):
+                run_local(plan, plan.flights(), workers=2, stop=stop)
+        finally:
+            timer.cancel()
+            timer.join()
+    assert stop.count == 1
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
