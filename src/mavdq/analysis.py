@@ -18,13 +18,14 @@ Per channel:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 from math import factorial
 
 import numpy as np
 from scipy.linalg import expm
 
 from mavdq.config.schema import ControllerConfig
-from mavdq.control.compensator import compensator_realisation
+from mavdq.control.compensator import CompensatorRealisation, compensator_realisation
 from mavdq.control.discretise import zoh
 from mavdq.model.channel_model import CHANNELS, ChannelModel, ChannelName, channel_models
 
@@ -221,9 +222,13 @@ def discrete_closed_loop(model: ChannelModel, K: np.ndarray, f: float, dt: float
     return np.vstack([top, bottom])
 
 
+@lru_cache(maxsize=4096)
 def _pade_delay(delay: float, order: int = 3) -> tuple[np.ndarray, ...]:
     """State space of the order-n Padé approximation of ``e^{-s·delay}`` (closed form:
-    coefficient k is ``(2n-k)! n! / ((2n)! k! (n-k)!) · (∓delay)^k``)."""
+    coefficient k is ``(2n-k)! n! / ((2n)! k! (n-k)!) · (∓delay)^k``).
+
+    Kept per delay, read-only: every delay-margin bisection from the same limit visits
+    the same first delays, and ``tune`` runs a few hundred of them."""
     n = order
     coeffs = np.array(
         [
@@ -239,6 +244,8 @@ def _pade_delay(delay: float, order: int = 3) -> tuple[np.ndarray, ...]:
     from scipy.signal import tf2ss  # 1 s to import: not on fly's start-up path
 
     realisation: tuple[np.ndarray, ...] = tf2ss(num / den[0], den / den[0])
+    for matrix in realisation:
+        matrix.setflags(write=False)
     return realisation
 
 
@@ -249,9 +256,15 @@ def delayed_closed_loop(model: ChannelModel, K: np.ndarray, f: float, delay: flo
     reads ``G⁻¹ e_1 - u``, takes that mismatch for a disturbance, so its bandwidth
     trades γ against this margin.
     """
-    n = model.order
-    a, b = model.A(), model.B()
-    real = compensator_realisation(model, f)
+    return _delayed_loop(model.A(), model.B(), compensator_realisation(model, f), K, delay)
+
+
+def _delayed_loop(
+    a: np.ndarray, b: np.ndarray, real: CompensatorRealisation, K: np.ndarray, delay: float
+) -> np.ndarray:
+    """:func:`delayed_closed_loop` from the channel's ``A``, ``B`` and compensator, which
+    a delay-margin bisection builds once."""
+    n = a.shape[0]
     ad, bd, cd, dd = _pade_delay(delay)
     nd = ad.shape[0]
     sel = np.zeros((1, n))
@@ -281,10 +294,12 @@ def delay_margin(
     Returns ``limit`` when the loop is still stable there.
     """
 
+    a, b, real = model.A(), model.B(), compensator_realisation(model, f)
+
     def stable(delay: float) -> bool:
         if delay <= 0.0:
             return bool(np.all(np.linalg.eigvals(closed_loop_matrix(model, K)).real < 0.0))
-        return bool(np.linalg.eigvals(delayed_closed_loop(model, K, f, delay)).real.max() < 0.0)
+        return bool(np.linalg.eigvals(_delayed_loop(a, b, real, K, delay)).real.max() < 0.0)
 
     if stable(limit):
         return limit

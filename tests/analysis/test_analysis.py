@@ -178,6 +178,28 @@ def test_delay_margin_shrinks_as_f_grows(x650) -> None:
     assert margins[0] > margins[1] > margins[2]
 
 
+def test_the_delay_margins_loop_is_the_delayed_closed_loop_and_its_pade_is_not_writable(
+    x650,
+) -> None:
+    """The bisection builds the channel's matrices once and keeps each delay's Padé
+    realisation: the same matrix as :func:`delayed_closed_loop` builds whole, and a
+    caller cannot change a kept realisation under the next one."""
+    from mavdq.analysis import _delayed_loop, _pade_delay, delayed_closed_loop
+
+    for ch in CHANNELS:
+        model = channel_models(x650)[ch]
+        gains = getattr(x650.channels, ch)
+        K = np.asarray(gains.K, dtype=float)
+        real = compensator_realisation(model, gains.f)
+        for delay in (0.013, 0.04, 0.5):
+            whole = delayed_closed_loop(model, K, gains.f, delay)
+            parts = _delayed_loop(model.A(), model.B(), real, K, delay)
+            assert np.array_equal(whole, parts)
+    ad, _, _, _ = _pade_delay(0.04)
+    with pytest.raises(ValueError, match="read-only"):
+        ad[0, 0] = 0.0
+
+
 # --- extended: x and y under an acceleration-level disturbance -------------------------
 
 
