@@ -403,6 +403,26 @@ def horizontal_loop(
     ``[e_1, b1 e_3]`` here and shifts the attitude reference by ``θ_R = a_R/b1``:
     ``ê = e − [0, 0, θ_R, θ_R']``, ``u = −K ê + u_R``.
     """
+    return _assembled(_loop_parts(model, K, f, f_o), delay)
+
+
+@dataclass(frozen=True)
+class _LoopParts:
+    """What :func:`horizontal_loop` builds before the delay: a loop-margin bisection
+    builds it once and assembles it per delay."""
+
+    a: np.ndarray
+    b: np.ndarray
+    inner: CompensatorRealisation
+    sel1: np.ndarray
+    u_e: np.ndarray
+    u_z: np.ndarray
+    u_o: np.ndarray
+    a_o: np.ndarray
+    b_oe: np.ndarray
+
+
+def _loop_parts(model: ChannelModel, K: np.ndarray, f: float, f_o: float | None) -> _LoopParts:
     n = model.order
     if n != 4:
         raise ValueError(f"channel {model.name}: the translational loop is for x and y")
@@ -434,6 +454,13 @@ def horizontal_loop(
         u_o = k3 * th_z + k4 * thd_z
         a_o = outer.A
         b_oe = outer.B @ m_w
+    return _LoopParts(a, b, inner, sel1, u_e, u_z, u_o, a_o, b_oe)
+
+
+def _assembled(parts: _LoopParts, delay: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    a, b, inner, sel1 = parts.a, parts.b, parts.inner, parts.sel1
+    u_e, u_z, u_o, a_o, b_oe = parts.u_e, parts.u_z, parts.u_o, parts.a_o, parts.b_oe
+    n, n_o = a.shape[0], a_o.shape[0]
     if delay > 0.0:
         ad, bd, cd, dd = _pade_delay(delay)
     else:
@@ -496,8 +523,10 @@ class HorizontalAnalysis:
 def _loop_delay_margin(
     model: ChannelModel, K: np.ndarray, f: float, f_o: float | None, limit: float = 1.0
 ) -> float:
+    parts = _loop_parts(model, K, f, f_o)
+
     def stable(delay: float) -> bool:
-        A, _, _ = horizontal_loop(model, K, f, f_o, delay)
+        A, _, _ = _assembled(parts, delay)
         return bool(np.linalg.eigvals(A).real.max() < 0.0)
 
     if not stable(0.0):
