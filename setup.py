@@ -34,7 +34,8 @@ KERNELS = {
     "mavdq.control.rate_kernel": "src/mavdq/control/rate_kernel.py",
     "mavdq.service.fence_kernel": "src/mavdq/service/fence_kernel.py",
 }
-"""module -> source; beside each compiled module, <stem>.sha256 is the source it was built from"""
+"""module -> source, longest compile first; beside each compiled module, <stem>.sha256 is
+the source it was built from"""
 # No fused multiply-add: the compiled kernel must round exactly as Python does
 # (GCC contracts a*b + c by default on aarch64).
 STRICT_FLOATS = ["-ffp-contract=off"]
@@ -147,7 +148,19 @@ def _ext_modules() -> list[Any]:
         return []
     for ext in extensions:
         ext.extra_compile_args = [*ext.extra_compile_args, *STRICT_FLOATS]
-    return extensions
+    return sorted(extensions, key=_compile_order)
+
+
+def _compile_order(ext: Any) -> tuple[bool, int]:
+    """The kernels' code in the order of KERNELS, then the small modules that import it.
+
+    The build hands the extensions to one thread per core in list order, and mypyc lists
+    them by module name: the physics kernel (10-11 s of C, where the rate kernel takes 6-7
+    and the fence's 4-5) came last, and on two cores the install waited about 3 s for it
+    alone."""
+    module = ext.name.removesuffix("__mypyc")
+    order = list(KERNELS)
+    return module == ext.name, order.index(module) if module in order else len(order)
 
 
 setup(
