@@ -10,7 +10,7 @@ Per channel:
   ``e_i`` (the induced ∞-norm, as Eq. 14 uses it), and ``γ_e1`` for the tracking
   error e_i1 alone. Computed on an exactly
   propagated multi-scale time grid; the stated accuracy is the difference from
-  a run at half the step, plus a bound on the tail past the horizon;
+  the same samples taken at twice the step, plus a bound on the tail past the horizon;
 * the spectral radius of the discretised closed loop at the loop rate: ZOH plant,
   ``u = -K e + u_R`` with the ZOH-discretised compensator, exactly as flown.
 """
@@ -153,18 +153,42 @@ def _free_response(
     return np.concatenate(times), np.concatenate(states)
 
 
-def _impulse_l1(
-    A: np.ndarray, B: np.ndarray, C: np.ndarray, points_per_scale: float, decay: float
-) -> tuple[np.ndarray, float]:
-    """``(∫|h_k| per output k, tail bound)``: trapezoid on exact samples; the tail past the
-    horizon is bounded by ``|h(horizon)| / σ_slowest``."""
+@dataclass(frozen=True)
+class _Impulse:
+    """Exact samples of ``x(t) = e^{At} B`` on the multi-scale grid, and the decay rate
+    ``σ_slowest`` of the slowest mode (for the tail bound)."""
+
+    times: np.ndarray
+    states: np.ndarray
+    slowest: float
+
+
+def _impulse(A: np.ndarray, B: np.ndarray, points_per_scale: float, decay: float) -> _Impulse:
     eigenvalues = np.linalg.eigvals(A)
     times, states = _free_response(A, B[:, 0], _time_segments(eigenvalues, points_per_scale, decay))
-    magnitude = np.abs(states @ C.T)
+    return _Impulse(times, states, float(np.abs(eigenvalues.real).min()))
+
+
+def _impulse_l1(
+    impulse: _Impulse, C: np.ndarray, *, doubled_step: bool = False
+) -> tuple[np.ndarray, float, np.ndarray | None]:
+    """``(∫|h_k| per output k, tail bound, the same at twice the step)``: trapezoid on the
+    exact samples; the tail past the horizon is bounded by ``|h(horizon)| / σ_slowest``.
+
+    ``doubled_step``: also the trapezoid on every other sample (and the last). The samples
+    are exact, so the difference is the rule's own error alone, and no second propagation
+    on a coarser grid is needed to see it (half of ``gamma_l1``'s cost)."""
+    times = impulse.times
+    magnitude = np.abs(impulse.states @ C.T)
     per_output = np.trapezoid(magnitude, times, axis=0)
-    slowest = np.abs(eigenvalues.real).min()
-    tail = float(magnitude[-1].max() / slowest)
-    return per_output, tail
+    tail = float(magnitude[-1].max() / impulse.slowest)
+    if not doubled_step:
+        return per_output, tail, None
+    every_other = np.arange(0, times.size, 2)
+    if every_other[-1] != times.size - 1:
+        every_other = np.append(every_other, times.size - 1)  # to the same horizon
+    coarse = np.trapezoid(magnitude[every_other], times[every_other], axis=0)
+    return per_output, tail, coarse
 
 
 @dataclass(frozen=True)
@@ -176,7 +200,7 @@ class Gamma:
     gamma_e1: float
     """the same for e_i1 alone, the tracking error"""
     accuracy: float
-    """bound on the numerical error of both (step halving + tail)"""
+    """bound on the numerical error of both (step doubling + tail)"""
 
 
 def gamma_l1(model: ChannelModel, K: np.ndarray, f: float) -> Gamma:
@@ -188,8 +212,10 @@ def gamma_l1(model: ChannelModel, K: np.ndarray, f: float) -> Gamma:
     "sufficiently large f" of the theorem.
     """
     A, B, C = disturbance_to_error_system(model, K, f)
-    coarse, _ = _impulse_l1(A, B, C, points_per_scale=200.0, decay=30.0)
-    fine, tail = _impulse_l1(A, B, C, points_per_scale=400.0, decay=30.0)
+    fine, tail, coarse = _impulse_l1(
+        _impulse(A, B, points_per_scale=400.0, decay=30.0), C, doubled_step=True
+    )
+    assert coarse is not None
     accuracy = float(np.abs(fine - coarse).max()) + tail
     return Gamma(gamma=float(fine.max()), gamma_e1=float(fine[0]), accuracy=accuracy)
 
@@ -557,14 +583,12 @@ def analyse_horizontal(config: ControllerConfig) -> dict[ChannelName, Horizontal
             poles = np.linalg.eigvals(A)
             slowest.append(complex(poles[np.argmin(np.abs(poles.real))]))
             dc.append(float((C @ np.linalg.solve(-A, E)).item()))
-            l1, _ = _impulse_l1(A, E, C, points_per_scale=200.0, decay=30.0)
+            impulse = _impulse(A, E, points_per_scale=200.0, decay=30.0)
+            l1, _, _ = _impulse_l1(impulse, C)
             gamma.append(float(l1[0]))
             # step response y(t) = C A⁻¹ (e^{At} − I) E, from the impulse's exact samples
-            _, states = _free_response(
-                A, E[:, 0], _time_segments(poles, points_per_scale=200.0, decay=30.0)
-            )
             c_ainv = np.linalg.solve(A.T, C.T).T
-            peak.append(float(np.abs((states - E[:, 0]) @ c_ainv.T).max()))
+            peak.append(float(np.abs((impulse.states - E[:, 0]) @ c_ainv.T).max()))
             margin.append(_loop_delay_margin(model, K, gains.f, outer))
         results[ch] = HorizontalAnalysis(
             channel=ch,
