@@ -99,8 +99,23 @@ class Multisine:
         phases = tuple(-math.pi * k * (k - 1) / tones for k in range(1, tones + 1))
         unit = cls(frequencies, phases, 1.0, duration_s, fade_s)
         grid = np.linspace(0.0, duration_s, max(2, int(duration_s * MULTISINE_GRID_PER_S)))
-        peak = max(abs(unit.value(float(t))) for t in grid)
+        # The peak of `value` itself on the grid: numpy finds where it lies (10 000
+        # points at once), `value` then decides among the few points within rounding of
+        # numpy's peak, so the scale is the one `value` gives the flight, to the last bit.
+        rough = np.abs(unit._values(grid))
+        near = grid[rough >= rough.max() * (1.0 - 1e-9)]
+        peak = max(abs(unit.value(float(t))) for t in near)
         return cls(frequencies, phases, amplitude / peak, duration_s, fade_s)
+
+    def _values(self, tau: np.ndarray) -> np.ndarray:
+        """:meth:`value` on an array of times in ``[0, duration_s]``, to rounding."""
+        total = np.zeros_like(tau)
+        for f, phase in zip(self.frequencies_hz, self.phases_rad, strict=True):
+            total += np.sin(2.0 * math.pi * f * tau + phase)
+        edge = np.minimum(tau, self.duration_s - tau)
+        fade = np.where(edge >= self.fade_s, 1.0, 0.5 - 0.5 * np.cos(math.pi * edge / self.fade_s))
+        on = (tau >= 0.0) & (tau < self.duration_s)
+        return np.where(on, self.scale * fade * total, 0.0)
 
     def value(self, tau: float) -> float:
         if tau < 0.0 or tau >= self.duration_s:
