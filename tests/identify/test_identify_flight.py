@@ -18,7 +18,7 @@ from mavdq.cli import main
 from mavdq.cli.identify import identification_flight
 from mavdq.config import load_controller_config
 from mavdq.identify.data import identify_flight, load_flight
-from mavdq.identify.excitation import Doublets, Multisine, build_schedule
+from mavdq.identify.excitation import MULTISINE_GRID_PER_S, Doublets, Multisine, build_schedule
 from mavdq.identify.excited import excitation_mission
 from mavdq.identify.fit import ChannelFit
 from mavdq.mission import compile_mission
@@ -145,6 +145,16 @@ def test_a_multisine_peaks_at_its_amplitude_and_fades_in_and_out() -> None:
     assert abs(u[0]) < 1e-9 and abs(u[-1]) < 1e-3
     rms = float(np.sqrt(np.mean(u[1000:-1000] ** 2)))
     assert rms > 0.5 / 2.5  # Schroeder phases: crest factor under 2.5 (≈ 2.0)
+
+
+@pytest.mark.parametrize("fade_s", [1.0, 0.0])
+def test_a_multisines_scale_is_its_own_peak_on_the_grid_to_the_last_bit(fade_s: float) -> None:
+    """The design finds the peak with numpy and decides it with ``value``: the scale is the
+    one a scalar search over the whole grid gives, bit for bit, with a fade or without."""
+    sine = Multisine.design(0.5, (0.3, 4.0), 12, 10.0, fade_s)
+    unit = Multisine(sine.frequencies_hz, sine.phases_rad, 1.0, 10.0, fade_s)
+    grid = np.linspace(0.0, 10.0, int(10.0 * MULTISINE_GRID_PER_S))
+    assert sine.scale == 0.5 / max(abs(unit.value(float(t))) for t in grid)
 
 
 def test_the_missions_phases_are_the_schedules_windows() -> None:

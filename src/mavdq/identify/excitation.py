@@ -113,7 +113,9 @@ class Multisine:
         for f, phase in zip(self.frequencies_hz, self.phases_rad, strict=True):
             total += np.sin(2.0 * math.pi * f * tau + phase)
         edge = np.minimum(tau, self.duration_s - tau)
-        fade = np.where(edge >= self.fade_s, 1.0, 0.5 - 0.5 * np.cos(math.pi * edge / self.fade_s))
+        fade = np.ones_like(tau)
+        fading = edge < self.fade_s  # none without a fade (fade_s 0)
+        fade[fading] = 0.5 - 0.5 * np.cos(math.pi * edge[fading] / self.fade_s)
         on = (tau >= 0.0) & (tau < self.duration_s)
         return np.where(on, self.scale * fade * total, 0.0)
 
