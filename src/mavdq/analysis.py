@@ -169,26 +169,23 @@ def _impulse(A: np.ndarray, B: np.ndarray, points_per_scale: float, decay: float
     return _Impulse(times, states, float(np.abs(eigenvalues.real).min()))
 
 
-def _impulse_l1(
-    impulse: _Impulse, C: np.ndarray, *, doubled_step: bool = False
-) -> tuple[np.ndarray, float, np.ndarray | None]:
-    """``(∫|h_k| per output k, tail bound, the same at twice the step)``: trapezoid on the
-    exact samples; the tail past the horizon is bounded by ``|h(horizon)| / σ_slowest``.
+def _every_other(impulse: _Impulse) -> _Impulse:
+    """The same exact samples at twice the step: every other one, and the last (so the
+    horizon is the same)."""
+    size = impulse.times.size
+    kept = np.arange(0, size, 2)
+    if kept[-1] != size - 1:
+        kept = np.append(kept, size - 1)
+    return _Impulse(impulse.times[kept], impulse.states[kept], impulse.slowest)
 
-    ``doubled_step``: also the trapezoid on every other sample (and the last). The samples
-    are exact, so the difference is the rule's own error alone, and no second propagation
-    on a coarser grid is needed to see it (half of ``gamma_l1``'s cost)."""
-    times = impulse.times
+
+def _impulse_l1(impulse: _Impulse, C: np.ndarray) -> tuple[np.ndarray, float]:
+    """``(∫|h_k| per output k, tail bound)``: trapezoid on the exact samples; the tail past
+    the horizon is bounded by ``|h(horizon)| / σ_slowest``."""
     magnitude = np.abs(impulse.states @ C.T)
-    per_output = np.trapezoid(magnitude, times, axis=0)
+    per_output = np.trapezoid(magnitude, impulse.times, axis=0)
     tail = float(magnitude[-1].max() / impulse.slowest)
-    if not doubled_step:
-        return per_output, tail, None
-    every_other = np.arange(0, times.size, 2)
-    if every_other[-1] != times.size - 1:
-        every_other = np.append(every_other, times.size - 1)  # to the same horizon
-    coarse = np.trapezoid(magnitude[every_other], times[every_other], axis=0)
-    return per_output, tail, coarse
+    return per_output, tail
 
 
 @dataclass(frozen=True)
@@ -212,10 +209,11 @@ def gamma_l1(model: ChannelModel, K: np.ndarray, f: float) -> Gamma:
     "sufficiently large f" of the theorem.
     """
     A, B, C = disturbance_to_error_system(model, K, f)
-    fine, tail, coarse = _impulse_l1(
-        _impulse(A, B, points_per_scale=400.0, decay=30.0), C, doubled_step=True
-    )
-    assert coarse is not None
+    impulse = _impulse(A, B, points_per_scale=400.0, decay=30.0)
+    fine, tail = _impulse_l1(impulse, C)
+    # The samples are exact, so the trapezoid at twice the step differs from it by the
+    # rule's own error alone: no second propagation on a coarser grid is needed.
+    coarse, _ = _impulse_l1(_every_other(impulse), C)
     accuracy = float(np.abs(fine - coarse).max()) + tail
     return Gamma(gamma=float(fine.max()), gamma_e1=float(fine[0]), accuracy=accuracy)
 
@@ -584,7 +582,7 @@ def analyse_horizontal(config: ControllerConfig) -> dict[ChannelName, Horizontal
             slowest.append(complex(poles[np.argmin(np.abs(poles.real))]))
             dc.append(float((C @ np.linalg.solve(-A, E)).item()))
             impulse = _impulse(A, E, points_per_scale=200.0, decay=30.0)
-            l1, _, _ = _impulse_l1(impulse, C)
+            l1, _ = _impulse_l1(impulse, C)
             gamma.append(float(l1[0]))
             # step response y(t) = C A⁻¹ (e^{At} − I) E, from the impulse's exact samples
             c_ainv = np.linalg.solve(A.T, C.T).T
