@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from mavdq.config.schema import EstimateSettings
 
@@ -59,9 +60,13 @@ class EstimateReset:
         }
 
 
-@dataclass(frozen=True, slots=True)
-class _GuardState:
-    """Everything :class:`EstimateConditioner` learns from a sample, to go back to."""
+class _GuardState(NamedTuple):
+    """Everything :class:`EstimateConditioner` learns from a sample, to go back to.
+
+    A named tuple, not a frozen dataclass: one is made for every position sample PX4 sends
+    (its ODOMETRY counter turns the look-back on), and a frozen dataclass sets each of its
+    twelve fields through ``object.__setattr__`` (2.5 µs of the guard's 13.5 per sample).
+    """
 
     offset: tuple[float, ...]
     velocity_correction: tuple[float, ...]
