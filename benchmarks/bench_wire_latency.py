@@ -43,6 +43,19 @@ next tick (no change); flight.csv and the tlog written only at the end (no chang
 whole control step after the send (a tick late: not an option, measured only to bound
 it) was 1.03× the bare loop.
 
+What the ATTITUDE waits for before mavdq reads it (timed per datagram inside one
+real-time hover, p50): the mock sends LOCAL_POSITION_NED just before it (in 78 % of
+the periods; ODOMETRY in 20 %), and mavdq's handling of that sample — decode 22 µs, the
+state assembly with the estimate guard 50 µs, the link and rate watches 18 µs — is still
+running when the ATTITUDE arrives, where the bare loop only decodes it. A throwaway
+variant that only stored the position (no checks, no guard) measured 1.28× / 1.24× the
+bare loop at p50 / p99 where the stock mavdq measured 1.59× / 1.53× in the same run (3
+rounds × 15 s). Once a second HEARTBEAT (129 µs in mavdq: decode 31, the link watch 39,
+the mode watch 15, the rate watch 11) and SYS_STATUS (55 µs) come between the two: 1 % of
+the ATTITUDEs, which is where the p99 falls. At that phase mavdq's median was 0.42 ms against
+0.30 ms at every other, the bare loop's 0.26 against 0.18. The lever left is the work per
+received message, in the same order of size as the tick's own.
+
 Run: ``python benchmarks/bench_wire_latency.py [--seconds 30] [--rounds 1]
 [--clients mavdq bare mavsdk compute]``.
 """
