@@ -74,10 +74,7 @@ def run_local(
     context.set_forkserver_preload(list(PRELOAD))
     rows: list[Row | None] = [None] * len(specs)
     with contextlib.ExitStack() as stack:
-        if stop is None:
-            stop = StopRequest()
-            stack.enter_context(handling_signals(stop))
-        stop.check()
+        stop = stack.enter_context(_stopping(stop))
         pool = stack.enter_context(
             ProcessPoolExecutor(
                 max_workers=max(1, min(workers, len(specs))),
@@ -200,6 +197,18 @@ class StopRequest:
             raise KeyboardInterrupt
 
 
+@contextlib.contextmanager
+def _stopping(stop: StopRequest | None) -> Iterator[StopRequest]:
+    """A pool's stop request: the caller's (which already takes the signals), or one that
+    takes them for as long as the block lasts; a stop already asked for raises here."""
+    with contextlib.ExitStack() as stack:
+        if stop is None:
+            stop = StopRequest()
+            stack.enter_context(handling_signals(stop))
+        stop.check()
+        yield stop
+
+
 def run_cluster(
     plan: CampaignPlan,
     specs: Sequence[FlightSpec],
@@ -226,11 +235,7 @@ def run_cluster(
     if not specs:
         return []
     rows: list[Row | None] = [None] * len(specs)
-    with contextlib.ExitStack() as stack:
-        if stop is None:
-            stop = StopRequest()
-            stack.enter_context(handling_signals(stop))
-        stop.check()
+    with _stopping(stop) as stop:
         try:
             client = distributed.Client(address, timeout=CONNECT_TIMEOUT_S)
         except (OSError, TimeoutError, ValueError) as exc:
