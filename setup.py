@@ -9,8 +9,9 @@ install finds them in the checkout instead.
 Everything else about the package is declared in pyproject.toml. The kernels are plain
 typed Python: compiled, the lockstep mock steps its physics 3-4x faster
 (src/mavdq/sim/physics/kernel.py, benchmarks/bench_plant.py) and the controller's rate
-tick and the geofence's check answer an ATTITUDE sooner (src/mavdq/control/rate_kernel.py,
-src/mavdq/service/fence_kernel.py, benchmarks/bench_wire_latency.py). A build without mypyc
+tick, the geofence's check and the estimate guard answer an ATTITUDE sooner
+(src/mavdq/control/rate_kernel.py, src/mavdq/service/fence_kernel.py,
+src/mavdq/service/estimate_kernel.py, benchmarks/bench_wire_latency.py). A build without mypyc
 or without a C compiler still installs: the kernels then run interpreted, with the same
 results (mavdq.compiled).
 ``MAVDQ_NO_COMPILE=1`` skips the compile on purpose.
@@ -33,6 +34,7 @@ KERNELS = {
     "mavdq.sim.physics.kernel": "src/mavdq/sim/physics/kernel.py",
     "mavdq.control.rate_kernel": "src/mavdq/control/rate_kernel.py",
     "mavdq.service.fence_kernel": "src/mavdq/service/fence_kernel.py",
+    "mavdq.service.estimate_kernel": "src/mavdq/service/estimate_kernel.py",
 }
 """module -> source, longest compile first; beside each compiled module, <stem>.sha256 is
 the source it was built from"""
@@ -62,7 +64,8 @@ class OptionalBuildExt(build_ext):
         super().finalize_options()
         if not self.parallel:
             # One extension per core at a time: each kernel compiles mypyc's runtime with
-            # it, so the three take 19 s one after the other and 10-11 s on two cores.
+            # it, so the first three took 19 s one after the other and 10-11 s on two
+            # cores (with the estimate guard's, an editable install takes 20 s there).
             self.parallel = True
 
     def run(self) -> None:

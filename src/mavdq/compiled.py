@@ -2,8 +2,9 @@
 
 ``pip install`` compiles mavdq's kernels with mypyc when it can (setup.py): the plant's
 stepping kernel (:mod:`mavdq.sim.physics.kernel`), the controller's rate tick
-(:mod:`mavdq.control.rate_kernel`) and the geofence's quick check
-(:mod:`mavdq.service.fence_kernel`). Each is plain typed Python that does the same IEEE
+(:mod:`mavdq.control.rate_kernel`), the geofence's quick check
+(:mod:`mavdq.service.fence_kernel`) and the estimate guard
+(:mod:`mavdq.service.estimate_kernel`). Each is plain typed Python that does the same IEEE
 operations in the same order compiled or not, so the choice changes speed, never a result.
 
 The interpreted source runs instead of the compiled module when
@@ -21,6 +22,7 @@ import hashlib
 import importlib
 import importlib.util
 import os
+import sys
 import warnings
 from pathlib import Path
 from types import ModuleType
@@ -34,12 +36,21 @@ def built_from(source: Path) -> str:
 
 
 def load_source(name: str, source: Path) -> ModuleType:
-    """``source`` executed as plain Python under ``name``, whatever is installed beside it."""
+    """``source`` executed as plain Python under ``name``, whatever is installed beside it.
+
+    Registered in ``sys.modules`` under ``name`` as an import would be (the importlib
+    recipe): a dataclass's annotations are looked up in its module there.
+    """
     spec = importlib.util.spec_from_file_location(name, source)
     if spec is None or spec.loader is None:  # pragma: no cover - the file ships with mavdq
         raise ImportError(f"cannot load {source}")
     module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[name]
+        raise
     return module
 
 

@@ -1,6 +1,7 @@
 """Which form of each compiled module runs (:mod:`mavdq.compiled`): the mypyc build when it
 is the current source's, the source otherwise, and never a stale build; the same rule and
-the same fallback for the plant's stepping kernel, the rate tick and the geofence check."""
+the same fallback for the plant's stepping kernel, the rate tick, the geofence check and the
+estimate guard."""
 
 from __future__ import annotations
 
@@ -90,6 +91,16 @@ from mavdq.service.geofence import Fence, fence_brake
 config = load_controller_config(CONFIGS / "x650.yaml")
 check = Fence(config.geofence, (0.0, 0.0, 0.0)).quick_check(fence_brake(config))
 print(check.passes((0.0, 0.0, -1.0), (0.0, 0.0, 0.0), (0.0, 0.0, -1.0)))
+""",
+    ),
+    "mavdq.service.estimate_kernel": (
+        "from mavdq.service import estimate as chosen\nKIND = chosen.KERNEL_KIND",
+        "estimate guard",
+        """
+from mavdq.config import load_controller_config
+from mavdq.service.estimate import EstimateConditioner
+guard = EstimateConditioner(load_controller_config(CONFIGS / "x650.yaml").estimate)
+print(guard.condition(1000, (1.0, 2.0, -3.0, 0.1, 0.0, 0.0)) == (1.0, 2.0, -3.0, 0.1, 0.0, 0.0))
 """,
     ),
 }

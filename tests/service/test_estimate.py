@@ -302,7 +302,7 @@ def test_a_reported_reset_that_moves_no_position_moves_nothing(
         if i == 400:
             cond.expect_reset()
         cond.condition(t, tuple(float(v) for v in row))  # type: ignore[arg-type]
-    assert cond.resets == [] and cond.offset == [0.0, 0.0, 0.0]
+    assert cond.resets == [] and cond.offset == (0.0, 0.0, 0.0)
 
 
 def _fly(
