@@ -11,21 +11,18 @@ from __future__ import annotations
 import asyncio
 import itertools
 import math
-from collections.abc import Callable, Coroutine
 from pathlib import Path
 from typing import Any
 
 import pytest
+from virtual_time import on_virtual_time
 
 from mavdq.config import ControllerConfig, load_controller_config
 from mavdq.control.registry import make_controller
 from mavdq.control.types import RateSetpoint, Reference, Setpoint
 from mavdq.link.codec import MavlinkCodec, mavlink
-from mavdq.service.lockstep import LockstepTransport, VirtualTimeEventLoop
 from mavdq.service.loop import DEADLINE_PERIODS, EARLY_FRACTION, ControlLoop, LoopMode
 from mavdq.service.state import StateAssembler
-from mavdq.sim.autopilot import build_autopilot
-from mavdq.sim.lockstep import LockstepMock
 
 REPO = Path(__file__).resolve().parents[2]
 X650: ControllerConfig = load_controller_config(REPO / "configs/x650.yaml")
@@ -49,16 +46,6 @@ def position(t: float) -> Any:
     return _decoded(
         mavlink.MAVLink_local_position_ned_message(round(t * 1000), 0.0, 0.0, -1.0, 0, 0, 0)
     )
-
-
-def on_virtual_time(test: Callable[[], Coroutine[Any, Any, None]]) -> None:
-    """Run ``test`` on the lockstep event loop (the mock advances while it waits)."""
-    transport = LockstepTransport(LockstepMock(build_autopilot("px4", scenario="calm")))
-    loop = VirtualTimeEventLoop(transport)
-    try:
-        loop.run_until_complete(test())
-    finally:
-        loop.close()
 
 
 class Harness:

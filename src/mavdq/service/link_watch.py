@@ -96,10 +96,14 @@ class LinkWatch:
         self._loop = asyncio.get_running_loop()
         self._watching = False
         self._timer: asyncio.TimerHandle | None = None
+        self._timer_due = 0.0
+        self._counting_from = 0.0
+        """the silence counts from here: the start, or the last HEARTBEAT since"""
         self._ask_heartbeat = ask_heartbeat
         """``ask_heartbeat(timeout_s)`` asks for a HEARTBEAT until one comes or timeout_s"""
         self._ask_after_s = ask_after_s
         self._ask_timer: asyncio.TimerHandle | None = None
+        self._ask_due = 0.0
         self._asking: asyncio.Task[None] | None = None
         self._last_heartbeat: float | None = None
         self._newest_boot_ms: int | None = None
@@ -176,18 +180,35 @@ class LinkWatch:
     # --- the watchdog --------------------------------------------------------------------
 
     def _rearm(self, t: float) -> None:
-        if self._timer is not None:
-            self._timer.cancel()
-        self._timer = self._loop.call_at(t + self.link_loss_s, self._expired)
-        if self._ask_timer is not None:  # (a request under way ends with this HEARTBEAT)
-            self._ask_timer.cancel()
-            self._ask_timer = None
-        if self._ask_heartbeat is not None and self._ask_after_s < self.link_loss_s:
-            self._ask_timer = self._loop.call_at(t + self._ask_after_s, self._start_asking)
+        """Count the silence from ``t``. A timer already set stays: when it fires it sets
+        itself again for the silence counted from the newest ``t`` (:meth:`_later`), so a
+        HEARTBEAT costs no timer of its own, and each timer fires when it did before."""
+        self._counting_from = t
+        if self._timer is None:
+            self._timer_due = t + self.link_loss_s
+            self._timer = self._loop.call_at(self._timer_due, self._expired)
+        if (
+            self._ask_timer is None
+            and self._ask_heartbeat is not None
+            and self._ask_after_s < self.link_loss_s
+        ):
+            self._ask_due = t + self._ask_after_s
+            self._ask_timer = self._loop.call_at(self._ask_due, self._start_asking)
+
+    def _later(self, due: float, after_s: float) -> float | None:
+        """When a timer set for ``due`` (``after_s`` into a silence) fires: the later time
+        it must fire at, as the silence counts from a newer HEARTBEAT (None: it is due)."""
+        later = self._counting_from + after_s
+        return later if later > due else None
 
     def _start_asking(self) -> None:
         """The HEARTBEAT is late: ask for it until it comes or the loss would be declared."""
         self._ask_timer = None
+        later = self._later(self._ask_due, self._ask_after_s)
+        if later is not None:  # (a HEARTBEAT came since it was set: not late yet)
+            self._ask_due = later
+            self._ask_timer = self._loop.call_at(later, self._start_asking)
+            return
         if not self._watching or self.lost or self._ask_heartbeat is None:
             return
         ask, within = self._ask_heartbeat, self.link_loss_s - self._ask_after_s
@@ -208,6 +229,11 @@ class LinkWatch:
 
     def _expired(self) -> None:
         self._timer = None
+        later = self._later(self._timer_due, self.link_loss_s)
+        if later is not None:
+            self._timer_due = later
+            self._timer = self._loop.call_at(later, self._expired)
+            return
         if not self._watching or self.lost:
             return
         self.lost = True
