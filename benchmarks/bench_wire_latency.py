@@ -56,6 +56,27 @@ the ATTITUDEs, which is where the p99 falls. At that phase mavdq's median was 0.
 0.30 ms at every other, the bare loop's 0.26 against 0.18. The lever left is the work per
 received message, in the same order of size as the tick's own.
 
+Since then the estimate guard runs compiled, its state as unboxed scalars
+(service/estimate_kernel.py: 2.4 µs a sample through the state assembly instead of 7.0,
+4.3 instead of 8.8 with PX4's look-back, warm), and a HEARTBEAT no longer makes and
+cancels two timers in the link watch (41-46 µs instead of 64-69 for its whole handling,
+in a harness with the flight's subscribers). Each against the code before it, in the same
+run: the compiled guard 1.25× / 1.29× the bare loop against 1.48× / 1.54× (3 rounds ×
+15 s); both 1.28× / 1.27× against 1.29× / 1.50× (6 × 10 s, a slower hour: the bare
+loop's p50 0.35 ms). Two runs in between, with two more changes since left out, read the
+other way at p50 (1.48× / 1.56× against 1.22× / 1.48×; 1.51× / 1.48× against 1.30× /
+1.53×), and in the last run the same code moved between 1.00× and 1.69× from round to
+round: a run of this benchmark does not resolve a change of 10 µs; a harness timing the
+handling does.
+
+Measured and left out: the tlog's received records held until the next send (the
+position's handling 38.2-38.5 µs in the harness, against 37.5-38.9 without), an early
+way out of the rate watch's per-message check (under 1 µs warm), and the state assembly
+itself compiled (slower warm and the same after idle: a pymavlink message's fields are
+read through Python either way). A handler's first datagram after the 10 ms idle costs
+some 50 µs however little it does (1.6 µs warm): most of what is left is the machine
+waking up, which the bare loop pays too.
+
 Run: ``python benchmarks/bench_wire_latency.py [--seconds 30] [--rounds 1]
 [--clients mavdq bare mavsdk compute]``.
 """
