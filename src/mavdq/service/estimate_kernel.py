@@ -21,11 +21,10 @@ Two things a real EKF does that the paper's error states (``e_x1 = ξ − r``,
   which below ``ω`` is the position's own rate of change and above it the reported
   velocity. When the estimate is consistent ``b̂`` stays near zero.
 
-Both work on each sample's own ``time_boot_ms``. Pure Python: no asyncio, no MAVLink.
-
-Plain typed Python on the standard library alone, compiled with mypyc where the install can
-(setup.py; :mod:`mavdq.compiled` chooses, :mod:`.estimate` builds the guard from a config):
-it runs on every LOCAL_POSITION_NED before the ATTITUDE that follows it can be read
+Both work on each sample's own ``time_boot_ms``. Plain typed Python on the standard library
+alone (no asyncio, no MAVLink), compiled with mypyc where the install can (setup.py;
+:mod:`mavdq.compiled` chooses, :mod:`.estimate` picks the class): it runs on every
+LOCAL_POSITION_NED before the ATTITUDE that follows it can be read
 (benchmarks/bench_wire_latency.py). Compiled or not, the same IEEE operations in the same
 order: the choice changes speed, never a result.
 """
@@ -84,8 +83,8 @@ class _GuardState:
     """Everything :class:`EstimateConditioner` learns from a sample, to go back to.
 
     One is made for every position sample PX4 sends (its ODOMETRY counter turns the
-    look-back on): scalars and immutable tuples only, so that taking one copies nothing
-    (compiled: one object, its floats unboxed).
+    look-back on): scalars, and references to values nothing changes afterwards, so that
+    taking one copies nothing (compiled: one object, its floats unboxed).
     """
 
     off_n: float
