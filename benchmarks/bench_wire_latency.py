@@ -77,6 +77,15 @@ read through Python either way). A handler's first datagram after the 10 ms idle
 some 50 µs however little it does (1.6 µs warm): most of what is left is the machine
 waking up, which the bare loop pays too.
 
+Then the UDP transport: asyncio's datagram transport read one datagram per readiness
+event, so the ATTITUDE queued behind a position waited for another round of the loop
+(``select``, the event, the handle) before it was read. mavdq's own transport now reads
+what is queued in the same event (link/transports/udp.py): the second datagram of a
+burst waits 5.3 µs (p50; 9.3 at p99) after the first one's handler instead of 17.0 (48.3)
+behind asyncio's, measured side by side (bench_udp_burst.py). On the wire, against
+f5fa19d in the same run (4 rounds × 15 s): 1.39× / 1.16× the bare loop at p50 / p99
+against 1.42× / 1.26×, the rounds between 1.15× and 1.74×: smaller than the noise again.
+
 Run: ``python benchmarks/bench_wire_latency.py [--seconds 30] [--rounds 1]
 [--clients mavdq bare mavsdk compute]``.
 """

@@ -2,8 +2,9 @@
 
 ``ByteTransport`` holds the receiver and the error count and refuses a send once the
 transport is closed (counted in ``send_errors``, never raised: the endpoint's sender
-must not die with its link). ``AsyncioTransport`` adds what UDP and TCP share: an
-asyncio transport that does the buffering, and its close.
+must not die with its link). ``AsyncioTransport`` adds TCP's: an asyncio transport that
+does the buffering, and its close (UDP keeps its own socket on the loop's selector, to
+read a burst of datagrams in one go: :mod:`mavdq.link.transports.udp`).
 """
 
 from __future__ import annotations

@@ -6,40 +6,52 @@ import asyncio
 import ipaddress
 import logging
 import socket
+from collections import deque
 from typing import Any
 
 from mavdq.errors import UserError
 from mavdq.link.connection import UdpSpec
-from mavdq.link.transports.base import AsyncioTransport
+from mavdq.link.transports.base import ByteTransport
 
 log = logging.getLogger(__name__)
 
 Address = tuple[Any, ...]
 
 
-class _Protocol(asyncio.DatagramProtocol):
-    def __init__(self, owner: UdpTransport) -> None:
-        self._owner = owner
-
-    def datagram_received(self, data: bytes, addr: Address) -> None:
-        self._owner._on_datagram(data, addr)
-
-    def error_received(self, exc: Exception) -> None:
-        # ICMP "port unreachable" while the peer is not up yet: count it, keep going.
-        self._owner.send_errors += 1
-        log.debug("%s: %s", self._owner.spec.url, exc)
+DRAIN_MAX = 64
+"""Datagrams one readiness event reads at most before the loop runs anything else."""
+RECV_SIZE = 65535
+"""the largest UDP payload (asyncio's datagram transport reads this much too)"""
 
 
-class UdpTransport(AsyncioTransport):
-    """One UDP socket. ``peer`` is where :meth:`send` goes; ``None`` until a udpin hears someone."""
+class UdpTransport(ByteTransport):
+    """One non-blocking UDP socket on the event loop's selector. ``peer`` is where
+    :meth:`send` goes; ``None`` until a udpin hears someone.
 
-    _transport: asyncio.DatagramTransport | None
+    Each readiness event reads every datagram already queued on the socket, up to
+    :data:`DRAIN_MAX`, where asyncio's datagram transport reads one and goes back to
+    ``select``. PX4 and the mock send LOCAL_POSITION_NED just before the ATTITUDE that
+    ticks the loop: the ATTITUDE is queued while the position is handled, and is now
+    read at once instead of after another round of the loop
+    (benchmarks/bench_wire_latency.py). Sends go straight to the socket; what the kernel
+    cannot take at once waits in order for the socket to be writable, as asyncio's do.
+    """
 
-    def __init__(self, spec: UdpSpec, peer: Address | None) -> None:
+    def __init__(
+        self,
+        spec: UdpSpec,
+        sock: socket.socket,
+        peer: Address | None,
+        loop: asyncio.AbstractEventLoop,
+    ) -> None:
         super().__init__(spec)
         self.spec: UdpSpec = spec
         self.peer = peer
         self.unsent = 0  # udpin packets dropped because nobody has spoken to us yet
+        self._sock: socket.socket | None = sock
+        self._loop = loop
+        self._backlog: deque[tuple[bytes, Address]] = deque()
+        loop.add_reader(sock.fileno(), self._read_ready)
 
     @classmethod
     async def open(cls, spec: UdpSpec) -> UdpTransport:
@@ -51,43 +63,99 @@ class UdpTransport(AsyncioTransport):
                 f"{spec.url}: cannot resolve host {spec.host!r}: {exc.strerror}"
             ) from None
         if spec.mode == "udpin":
-            self = cls(spec, peer=None)
+            peer: Address | None = None
             local: Address = address
         else:
-            self = cls(spec, peer=address)
+            peer = address
             local = (local_host_for(str(address[0]), family), 0)
+        sock = socket.socket(family, socket.SOCK_DGRAM)
         try:
-            transport, _ = await loop.create_datagram_endpoint(
-                lambda: _Protocol(self), local_addr=local[:2], family=family
-            )
+            sock.setblocking(False)
+            sock.bind(local[:2])
         except OSError as exc:
+            sock.close()
             hint = (
                 " — is another GCS (QGroundControl, MAVProxy) using it?"
                 if spec.mode == "udpin"
                 else ""
             )
             raise UserError(f"{spec.url}: cannot open UDP socket: {exc.strerror}{hint}") from None
-        self._transport = transport
-        return self
+        return cls(spec, sock, peer, loop)
 
     @property
     def local_address(self) -> Address:
         """The bound address (``udpin:HOST:0`` picks a free port; read it here)."""
-        if self._transport is None:
+        if self._sock is None:
             raise RuntimeError("transport is closed")
-        return tuple(self._transport.get_extra_info("sockname"))
+        return tuple(self._sock.getsockname())
+
+    def close(self) -> None:
+        sock = self._sock
+        if sock is None:
+            return
+        self._sock = None
+        self._loop.remove_reader(sock.fileno())
+        if self._backlog:
+            self._loop.remove_writer(sock.fileno())
+            self._backlog.clear()
+        sock.close()
+
+    def _closed(self) -> bool:
+        return self._sock is None
 
     def _write(self, data: bytes) -> None:
-        if self.peer is None:
+        peer = self.peer
+        if peer is None:
             self.unsent += 1
             return
-        assert self._transport is not None  # (send checked it)
-        self._transport.sendto(data, self.peer)
+        if self._backlog:  # keep the order: behind what already waits
+            self._backlog.append((data, peer))
+            return
+        sock = self._sock
+        assert sock is not None  # (send checked it)
+        try:
+            sock.sendto(data, peer)
+        except (BlockingIOError, InterruptedError):
+            self._backlog.append((data, peer))
+            self._loop.add_writer(sock.fileno(), self._write_ready)
+        except OSError as exc:
+            self._error(exc)
 
-    def _on_datagram(self, data: bytes, addr: Address) -> None:
-        if self.spec.mode == "udpin":
-            self.peer = addr  # pymavlink udpin: reply to whoever spoke last
-        self._receiver(data)
+    def _write_ready(self) -> None:
+        sock = self._sock
+        backlog = self._backlog
+        assert sock is not None  # (close removes the writer)
+        while backlog:
+            data, peer = backlog[0]
+            try:
+                sock.sendto(data, peer)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError as exc:
+                self._error(exc)
+            backlog.popleft()
+        self._loop.remove_writer(sock.fileno())
+
+    def _read_ready(self) -> None:
+        for _ in range(DRAIN_MAX):
+            sock = self._sock
+            if sock is None:
+                return  # the receiver closed the link
+            try:
+                data, addr = sock.recvfrom(RECV_SIZE)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError as exc:
+                self._error(exc)
+                return
+            if self.spec.mode == "udpin":
+                self.peer = addr  # pymavlink udpin: reply to whoever spoke last
+            self._receiver(data)
+
+    def _error(self, exc: OSError) -> None:
+        # ICMP "port unreachable" while the peer is not up yet: count it, keep going.
+        self.send_errors += 1
+        log.debug("%s: %s", self.spec.url, exc)
 
 
 async def resolve_udp(host: str, port: int) -> tuple[int, Address]:
