@@ -83,8 +83,11 @@ event, so the ATTITUDE queued behind a position waited for another round of the 
 what is queued in the same event (link/transports/udp.py): the second datagram of a
 burst waits 5.3 µs (p50; 9.3 at p99) after the first one's handler instead of 17.0 (48.3)
 behind asyncio's, measured side by side (bench_udp_burst.py). On the wire, against
-f5fa19d in the same run (4 rounds × 15 s): 1.39× / 1.16× the bare loop at p50 / p99
-against 1.42× / 1.26×, the rounds between 1.15× and 1.74×: smaller than the noise again.
+f5fa19d in the same run: 0.376 / 0.624 ms at p50 / p99 against 0.385 / 0.680 (4 rounds ×
+15 s; 1.39× / 1.16× the bare loop against 1.42× / 1.26×), then 0.363 / 0.650 against
+0.391 / 0.689 (6 × 10 s; 1.67× / 1.51× against 1.79× / 1.60×, the bare loop's p50 0.218
+ms), the rounds between 1.15× and 2.36×: in the direction the harness says, and inside
+the noise.
 
 Run: ``python benchmarks/bench_wire_latency.py [--seconds 30] [--rounds 1]
 [--clients mavdq bare mavsdk compute]``.
