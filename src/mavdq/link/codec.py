@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 from pymavlink.dialects.v20 import all as mavlink
 
 from mavdq.config.link_schema import GCS_COMPONENT_ID, GCS_SYSTEM_ID
-from mavdq.link.signing import accept_unsigned, signing_timestamp
+from mavdq.link.signing import VerifyingMAVLink, accept_unsigned, signing_timestamp
 
 if TYPE_CHECKING:
     from mavdq.link.endpoint import Message
@@ -130,7 +130,7 @@ class MavlinkCodec:
         src_component: int = GCS_COMPONENT_ID,
         signing: SigningKey | None = None,
     ) -> None:
-        self.mav = mavlink.MAVLink(file=None, srcSystem=src_system, srcComponent=src_component)
+        self.mav = VerifyingMAVLink(file=None, srcSystem=src_system, srcComponent=src_component)
         self.mav.robust_parsing = True  # garbage becomes BAD_DATA, never an exception
         if signing is not None:
             self._enable_signing(signing)

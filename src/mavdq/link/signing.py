@@ -15,11 +15,19 @@
 Unsigned messages are rejected except ``RADIO_STATUS`` and ``RADIO``, which telemetry
 radios inject and cannot sign (ArduPilot libraries/GCS_MAVLink/GCS_Signing.cpp
 ``accept_unsigned_callback``; MAVProxy ``allow_unsigned``).
+
+A signed packet is checked as the MAVLink C library checks it (mavlink_helpers.h
+``mavlink_signature_check``, which PX4 and ArduPilot run): the signature first, then the
+timestamp against its stream's, which only a genuine packet moves on. pymavlink's own
+``check_signature`` stores the timestamp before it compares the signature, so one
+forged packet with a far-future timestamp made every genuine packet of that stream
+after it a replay (:class:`VerifyingMAVLink`).
 """
 
 from __future__ import annotations
 
 import hashlib
+import hmac
 import string
 import time
 from pathlib import Path
@@ -33,6 +41,11 @@ SIGNING_EPOCH_S = 1420070400.0
 """MAVLink 2 signing timestamps count 10 µs units since 2015-01-01 00:00 UTC
 (https://mavlink.io/en/guide/message_signing.html)."""
 UNSIGNED_ALLOWED = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS, mavlink.MAVLINK_MSG_ID_RADIO})
+NEW_STREAM_BEHIND = 6000 * 1000
+"""how far behind our own timestamp (10 µs units: one minute) a stream heard for the
+first time may start (mavlink_helpers.h ``mavlink_signature_check``, as pymavlink)"""
+SIGNATURE_BYTES = 6
+"""the signature proper: the first 48 bits of the SHA-256, the block's last six bytes"""
 
 
 def is_signed_frame(frame: bytes | bytearray) -> bool:
@@ -93,3 +106,37 @@ def load_secret(path: str | Path) -> bytes:
     except OSError as exc:
         raise UserError(f"--signing-key {path}: cannot read: {exc.strerror}") from None
     return secret_from_bytes(data, f"--signing-key {path}")
+
+
+class VerifyingMAVLink(mavlink.MAVLink):  # type: ignore[misc]  # (pymavlink is Any to mypy)
+    """pymavlink's MAVLink whose received signatures are checked before their timestamps
+    count (the module docstring): mavdq's link and the mock's both parse with it."""
+
+    def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:
+        return check_signature(self.signing, msgbuf, srcSystem, srcComponent)
+
+
+def check_signature(
+    signing: mavlink.MAVLinkSigning, frame: bytearray, src_system: int, src_component: int
+) -> bool:
+    """Whether the signed ``frame`` is genuine and new: its signature matches the key, and
+    its timestamp is past its stream's ((link id, system, component)) or, for a stream
+    not heard yet, at most :data:`NEW_STREAM_BEHIND` behind ours. Only then do the
+    stream's timestamp and ours move on to it."""
+    secret = signing.secret_key
+    assert secret is not None  # (pymavlink checks only with a key set)
+    digest = hashlib.sha256(secret + bytes(frame[:-SIGNATURE_BYTES])).digest()
+    if not hmac.compare_digest(digest[:SIGNATURE_BYTES], bytes(frame[-SIGNATURE_BYTES:])):
+        return False
+    link_id = frame[-13]
+    timestamp = int.from_bytes(frame[-12:-SIGNATURE_BYTES], "little")
+    stream = (link_id, src_system, src_component)
+    last = signing.stream_timestamps.get(stream)
+    if last is None:
+        if timestamp + NEW_STREAM_BEHIND < signing.timestamp:
+            return False
+    elif timestamp <= last:
+        return False  # a replay, or older than what the stream already sent
+    signing.stream_timestamps[stream] = timestamp
+    signing.timestamp = max(signing.timestamp, timestamp)
+    return True

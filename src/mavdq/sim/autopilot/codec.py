@@ -10,7 +10,8 @@ itself (struct + a C-speed CRC) instead of pymavlink's ``pack``; the bytes are i
 message object too: ``encode_values`` frames a :class:`FramePlan` straight from field
 values, header and payload in one ``struct`` call. Inbound, the hot SET_ATTITUDE_TARGET
 is unpacked directly when it arrives as one whole unsigned frame; everything else goes
-through pymavlink's parser. With signing on, pymavlink does all.
+through pymavlink's parser. With signing on, pymavlink does all, its received signatures
+checked as PX4 and ArduPilot check them (:class:`~mavdq.link.signing.VerifyingMAVLink`).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 from pymavlink.dialects.v20 import all as mavlink
 
 from mavdq.link.codec import crc_mcrf4xx, parse_stream
-from mavdq.link.signing import is_signed_frame
+from mavdq.link.signing import VerifyingMAVLink, is_signed_frame
 
 if TYPE_CHECKING:
     from mavdq.link.endpoint import Message
@@ -189,7 +190,7 @@ class AutopilotCodec:
         component_id: int = AUTOPILOT_COMPONENT_ID,
         signing: SigningSetup | None = None,
     ) -> None:
-        self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+        self.mav = VerifyingMAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self.mav.robust_parsing = True  # garbage is skipped, never an exception
         self.system_id = system_id
         self.component_id = component_id
