@@ -715,6 +715,108 @@ def test_telemetry_loss_with_a_live_link_still_lands(tmp_path: Path) -> None:
     assert not _has(report, "link lost") and not _has(report, "a link loss")
 
 
+class _TelemetryGap(ScriptedLink):
+    """Drops ATTITUDE and LOCAL_POSITION_NED from ``gap_from`` for ``gap_s``; HEARTBEATs
+    and everything else go on (a busy radio, an estimator that stopped publishing)."""
+
+    gap_from = math.inf
+    gap_s = 0.0
+
+    def _on_bytes(self, data: bytes) -> None:
+        now = asyncio.get_running_loop().time()
+        if self.gap_from <= now < self.gap_from + self.gap_s and message_id(data) in (ATTITUDE, 32):
+            return
+        super()._on_bytes(data)
+
+
+@pytest.mark.parametrize("controller", ["paper", "cascade"])
+def test_stale_telemetry_keeps_a_heavy_vehicle_at_its_height(
+    tmp_path: Path, controller: str
+) -> None:
+    """While telemetry is stale the level setpoint's thrust is what hovered: the hover
+    thrust plus what the height compensator (the cascade: its vertical integrator) had
+    learned, not the config's hover thrust, which dropped this 20 % heavy vehicle from
+    2.0 m to 1.28 m."""
+
+    def gap(link: ScriptedLink, now: float) -> None:
+        link.gap_from, link.gap_s = now, 0.9  # type: ignore[attr-defined]  # (under the 1 s landing)
+
+    mission_path = write_hover(tmp_path, hover_s=8.0, height_m=2.0)
+    plan = FlightPlan(
+        mission=load_mission(mission_path),
+        mission_path=str(mission_path),
+        config=load_controller_config(REPO / "configs/x650.yaml"),
+        config_path="configs/x650.yaml",
+        log_dir=tmp_path / "log",
+        arm_allowed=True,
+        builtin_mock=True,
+        controller=controller,
+    )
+    link = LinkChoice(
+        url=None,
+        mock_scenario="mass_error",
+        mock_link=lambda inner: _TelemetryGap(inner, [(6.0, gap)]),
+    )
+    outcome = fly(plan, link, _Quiet())
+    assert _has(outcome.report, "stale telemetry"), outcome.report["failsafes"]
+    rows = csv_rows(outcome.log_dir)
+    first = next(i for i, row in enumerate(rows) if row["stale"] == "1")
+    heights = [-float(row["true_z"]) for row in rows[first : first + 300]]  # the gap and 2 s
+    assert heights[0] == pytest.approx(2.0, abs=0.1)
+    assert min(heights) > heights[0] - 0.1, (heights[0], min(heights))
+
+
+def test_a_downlink_cut_while_tilted_against_wind_levels_the_vehicle_and_no_further(
+    tmp_path: Path,
+) -> None:
+    """With the uplink alive the stale level setpoints reach the vehicle: their pull fades
+    as the tilt they turn comes level (dead reckoning from the last ATTITUDE). On the held
+    angle alone they turned a vehicle leaning 3° into the wind through level to 34°."""
+    from mavdq.sim.autopilot import build_autopilot
+
+    autopilots = []
+    tilts: list[float] = []
+
+    def build() -> object:
+        autopilots.append(build_autopilot("px4", "wind"))
+        return autopilots[-1]
+
+    def sample_tilt(link: ScriptedLink, now: float) -> None:
+        loop = asyncio.get_running_loop()
+
+        def sample() -> None:
+            roll, pitch, _ = autopilots[0].plant.true_state().euler
+            tilts.append(math.degrees(math.acos(math.cos(roll) * math.cos(pitch))))
+            if loop.time() < now + 4.0:
+                loop.call_later(0.05, sample)
+
+        sample()
+
+    def cut_down(link: ScriptedLink, now: float) -> None:
+        link.model.cut(now, 2.8, "down")  # (under the 3 s link loss: commanding goes on)
+
+    mission_path = write_hover(tmp_path, hover_s=12.0, height_m=3.0)
+    plan = FlightPlan(
+        mission=load_mission(mission_path),
+        mission_path=str(mission_path),
+        config=load_controller_config(REPO / "configs/x650.yaml"),
+        config_path="configs/x650.yaml",
+        log_dir=tmp_path / "log",
+        arm_allowed=True,
+        builtin_mock=True,
+    )
+    link = LinkChoice(
+        url=None,
+        mock_builder=build,  # type: ignore[arg-type]
+        mock_link=lambda inner: ScriptedLink(inner, [(6.0, sample_tilt), (6.5, cut_down)]),
+    )
+    outcome = fly(plan, link, _Quiet())
+    assert _has(outcome.report, "stale telemetry"), outcome.report["failsafes"]
+    before = max(tilts[:10])  # the half second before the cut: leaning into the wind
+    assert 1.0 < before < 6.0, tilts[:10]
+    assert max(tilts) < before + 1.0, max(tilts)
+
+
 def test_a_reboot_mid_flight_is_detected_before_the_loop_sees_its_samples(
     tmp_path: Path,
 ) -> None:
@@ -806,7 +908,7 @@ def test_a_200_ms_freeze_holds_the_compensators_and_the_flight_goes_on(tmp_path:
     done, report, relay = _fly_with(tmp_path, freeze, config=config)
     assert done.returncode == 1, done.stderr + done.stdout
     assert report["failsafes"] == [
-        "stale telemetry (> 0.15 s): compensators held, levelling at hover thrust"
+        "stale telemetry (> 0.15 s): compensators held, levelling at the thrust that hovered"
     ]
     assert "mission not completed" not in report["criteria_missed"]
     down = relay.model.stats["down"]
@@ -819,8 +921,13 @@ def test_a_200_ms_freeze_holds_the_compensators_and_the_flight_goes_on(tmp_path:
     rows, _ = check_logs(flight_dir(tmp_path), report)
     stale = [r for r in rows if r["stale"] == "1"]
     assert 1 <= len(stale) <= 20
-    hover = load_controller_config(config).channels.z.model.hover_thrust
-    assert all(float(r["sp_thrust"]) == pytest.approx(hover) for r in stale)  # levelled
+    # levelled at the thrust that hovered: the hover thrust and the height compensator's
+    # u_R held from the tick before (over a tilt's cosine of a degree or so)
+    first_stale = next(i for i, r in enumerate(rows) if r["stale"] == "1")
+    hovers = load_controller_config(config).channels.z.model.hover_thrust + float(
+        rows[first_stale - 1]["uR_z"]
+    )
+    assert all(float(r["sp_thrust"]) == pytest.approx(hovers, rel=2e-3) for r in stale)
     assert all(float(r["sp_r"]) == 0.0 for r in stale)
     last_stale = max(i for i, r in enumerate(rows) if r["stale"] == "1")
     assert len(rows) - last_stale > 100 and rows[-1]["stale"] == "0"  # it flew on

@@ -388,9 +388,10 @@ async def _until(condition: Any, what: str, timeout_s: float = 5.0) -> None:
 
 
 @pytest.mark.realtime
-async def test_a_reboot_seen_on_the_position_first_levels_at_hover_thrust() -> None:
+async def test_a_reboot_seen_on_the_position_first_levels_at_the_thrust_that_hovered() -> None:
     """The reboot drops the held ATTITUDE too: until one arrives on the new time base the
-    loop has no attitude, and it must level at hover thrust, not send idle's zero thrust."""
+    loop has no attitude, and it must level at the thrust that hovered, not send idle's
+    zero thrust."""
     from mavdq.control.types import RateSetpoint, Reference
 
     here = Reference(position=(0.0, 0.0, -1.0))
@@ -404,8 +405,8 @@ async def test_a_reboot_seen_on_the_position_first_levels_at_hover_thrust() -> N
         await _until(lambda: len(sent) >= before + 3, "the deadline timer to keep ticking")
         after = sent[before:]
         assert after, "the deadline timer kept ticking"
-        hover = X650.channels.z.model.hover_thrust
-        assert all(sp.thrust == pytest.approx(hover) for sp in after), after
+        hovers = X650.channels.z.model.hover_thrust + loop.controller.height_limit_shift
+        assert all(sp.thrust == pytest.approx(hovers) for sp in after), after
         assert all(sp.body_rates == (0.0, 0.0, 0.0) for sp in after), after
     finally:
         loop.stop()
@@ -421,7 +422,7 @@ async def test_a_reference_the_controller_refuses_is_never_sent() -> None:
         await _until(lambda: loop.stats.refused_ticks >= 2, "two refused ticks")
         values = [v for sp in sent for v in (*sp.body_rates, sp.thrust)]
         assert values and all(math.isfinite(v) for v in values)
-        hover = X650.channels.z.model.hover_thrust
-        assert sent[-1].thrust == pytest.approx(hover)  # level, at hover thrust
+        hovers = X650.channels.z.model.hover_thrust + loop.controller.height_limit_shift
+        assert sent[-1].thrust == pytest.approx(hovers)  # level, at the thrust that hovered
     finally:
         loop.stop()

@@ -172,25 +172,47 @@ def test_idle_streams_the_controllers_idle_setpoint_and_flags_streaming() -> Non
     on_virtual_time(test)
 
 
-def test_stale_telemetry_levels_at_hover_thrust_and_reports_how_long() -> None:
+def test_stale_telemetry_levels_at_the_thrust_that_hovers_and_reports_how_long() -> None:
     async def test() -> None:
         h = Harness()
         h.sample(roll=0.2, pitch=-0.1)
         h.loop.start()
         h.loop.fly(lambda t: ("hold", HERE))
         start = h.now()
-        await h.until(start + X650.failsafe.telemetry_timeout_s + 0.2)
-        stale = [sp for t, sp in h.sent if t - start > X650.failsafe.telemetry_timeout_s]
+        await h.until(start + X650.failsafe.telemetry_timeout_s + 3.0)
+        stale = [(t, sp) for t, sp in h.sent if t - start > X650.failsafe.telemetry_timeout_s]
         assert stale and h.loop.stats.stale_ticks == len(stale)
         hover = X650.channels.z.model.hover_thrust
         gain = X650.limits.tilt_rate_gain
-        for sp in stale:
-            assert isinstance(sp, RateSetpoint) and sp.thrust == hover
-            p, q, r = sp.body_rates
-            assert p == pytest.approx(-gain * 0.2) and q == pytest.approx(gain * 0.1) and r == 0
+        rates, thrusts = [], []
+        for _, sp in stale:
+            assert isinstance(sp, RateSetpoint)
+            rates.append(sp.body_rates)
+            thrusts.append(sp.thrust)
+        # the hover thrust, what the height compensator had learned, over the tilt's cosine
+        hovers = hover + h.loop.controller.height_limit_shift
+        assert thrusts[0] == pytest.approx(hovers / (math.cos(0.2) * math.cos(0.1)))
+        assert thrusts[-1] == pytest.approx(hovers, abs=1e-4)  # level again
+        assert thrusts == sorted(thrusts, reverse=True)
+        p, q, r = rates[0]
+        assert p == pytest.approx(-gain * 0.2) and q == pytest.approx(gain * 0.1) and r == 0
+        # the pull fades as the tilt it turns comes level: the rates the stale setpoints
+        # commanded add up to the held tilt (within the Euler kinematics' few percent
+        # between body and Euler rates), never turning on past level
+        assert all(
+            abs(b[0]) < abs(a[0]) and abs(b[1]) < abs(a[1]) for a, b in itertools.pairwise(rates)
+        )
+        assert all(p <= 0.0 <= q and r == 0.0 for p, q, r in rates)
+        steps = [b - a for a, b in itertools.pairwise(t for t, _ in stale)]
+        roll_turned = sum(rate[0] * dt for rate, dt in zip(rates, steps, strict=False))
+        pitch_turned = sum(rate[1] * dt for rate, dt in zip(rates, steps, strict=False))
+        assert roll_turned == pytest.approx(-0.2, abs=0.004)
+        assert pitch_turned == pytest.approx(0.1, abs=0.002)
         assert h.stale_calls == sorted(h.stale_calls) and h.stale_calls[0] >= 0.0
-        # fresh telemetry: the controller flies again, frozen compensators released
+        # fresh telemetry: the controller flies again, frozen compensators released (at
+        # the next tick: the sample may come just after a deadline's)
         h.sample()
+        await h.until(h.now() + DEADLINE_PERIODS * PERIOD)
         assert h.loop.stale_since is None
         h.loop.stop()
 

@@ -433,22 +433,30 @@ class CascadeController:
         return RateSetpoint((0.0, 0.0, 0.0), 0.0)
 
     def level_setpoint(self, roll: float, pitch: float) -> Setpoint:
-        """The attitude P towards level, tilt only (no yaw rate), within the rate limits, at
-        the config's hover thrust: what PX4's attitude controller does with a level
-        setpoint and no yaw demand. A non-finite angle counts as level: NaN passes every
-        clamp."""
+        """The attitude P towards level, tilt only (no yaw rate), within the rate limits:
+        what PX4's attitude controller does with a level setpoint and no yaw demand. The
+        thrust is a tick's for a level thrust vector and an acceleration setpoint of the
+        vertical integrator alone (what it had learned of the hover thrust), so a heavy
+        vehicle is not dropped to the config's hover thrust. A non-finite angle counts as
+        level: NaN passes every clamp."""
         if not (isfinite(roll) and isfinite(pitch)):
             roll = pitch = 0.0
         q = quat_from_euler(roll, pitch, 0.0)
         p, q_rate, _ = attitude_rates(q, (1.0, 0.0, 0.0, 0.0), self._att_p, 0.0)
         lim = self._rp_rate
+        # acceleration_to_thrust of (0, 0, vint_d) with the thrust vector level (bz = 1)
+        hover, t_min, t_max = self._hover, self._thrust_min, self._thrust_max
+        sent = max(hover - self._vel_int[2] * (hover / GRAVITY), t_min)
+        if not self.tilt_compensation:
+            tilt = cos(roll) * cos(pitch)
+            sent *= tilt if tilt > self._cos_tilt_floor else self._cos_tilt_floor
         return RateSetpoint(
             (
                 lim if p > lim else (-lim if p < -lim else p),
                 lim if q_rate > lim else (-lim if q_rate < -lim else q_rate),
                 0.0,
             ),
-            self._hover,
+            t_max if sent > t_max else (t_min if sent < t_min else sent),
         )
 
     # ------------------------------------------------------------------ tick

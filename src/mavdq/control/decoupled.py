@@ -235,17 +235,32 @@ class DecoupledController:
         return TorqueSetpoint((0.0, 0.0, 0.0), 0.0)
 
     def level_setpoint(self, roll: float, pitch: float) -> Setpoint:
-        """Rate level: ``-tilt_rate_gain`` times the tilt, within the rate limit, at the
-        model's hover thrust; torque level: no torque, the configured weight as lift. A
-        non-finite angle counts as level: NaN passes every clamp (a roll rate at the limit)."""
+        """Rate level: ``-tilt_rate_gain`` times the tilt, within the rate limit; torque
+        level: no torque. The thrust is what hovers at that tilt by the height channel's
+        own account: the model's hover thrust (the weight at torque level) plus what its
+        compensator had learned, its last unsaturated ``u_R`` (:attr:`height_limit_shift`),
+        divided by the tilt as a tick divides it, within the thrust range. The model's
+        hover thrust alone dropped a 20 % heavy vehicle 0.45 m in one second of stale
+        telemetry. A non-finite angle counts as level: NaN passes every clamp (a roll rate
+        at the limit)."""
+        if not (isfinite(roll) and isfinite(pitch)):
+            roll = pitch = 0.0
+        tilt = tilt_factor(roll, pitch) if self.tilt_compensation else 1.0
+        tilt = max(tilt, self._cos_tilt_floor)
+        shift = self._height_shift
         if self.input_level == "rate":
-            if not (isfinite(roll) and isfinite(pitch)):
-                roll = pitch = 0.0
             limit, gain = self._rp_rate, self._tilt_gain
             p = max(-limit, min(limit, -gain * roll))
             q = max(-limit, min(limit, -gain * pitch))
-            return RateSetpoint((p, q, 0.0), self._hover)
-        return TorqueSetpoint((0.0, 0.0, 0.0), self._mass * GRAVITY)
+            thrust = (self._hover + shift) / tilt
+            t_min, t_max = self._thrust_min, self._thrust_max
+            return RateSetpoint(
+                (p, q, 0.0), t_max if thrust > t_max else (t_min if thrust < t_min else thrust)
+            )
+        limits = self.config.limits
+        lift = self._mass * (GRAVITY + self.models["z"].b[0] * shift) / tilt
+        lo, hi = limits.thrust_min_n, limits.thrust_max_n  # type: ignore[union-attr]
+        return TorqueSetpoint((0.0, 0.0, 0.0), hi if lift > hi else (lo if lift < lo else lift))
 
     # ------------------------------------------------------------------ tick
 

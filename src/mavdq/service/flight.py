@@ -573,7 +573,7 @@ class Flight:
         failsafe = self.plan.config.failsafe
         self.failsafe(
             f"stale telemetry (> {failsafe.telemetry_timeout_s:g} s): compensators held, "
-            "levelling at hover thrust"
+            "levelling at the thrust that hovered"
         )
         silent = self.backend.link_silent(stale_for)
         if stale_for > failsafe.stale_land_after_s and not self._land_now.is_set():

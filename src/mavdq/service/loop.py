@@ -38,7 +38,7 @@ from enum import StrEnum
 from typing import TYPE_CHECKING
 
 from mavdq.control.base import Controller
-from mavdq.control.types import Reference, Setpoint
+from mavdq.control.types import RateSetpoint, Reference, Setpoint
 from mavdq.service.state import StateAssembler
 
 if TYPE_CHECKING:
@@ -181,6 +181,11 @@ class ControlLoop:
         self.reference: ReferenceSource | None = None
         self.mission_start = 0.0
         self.stale_since: float | None = None
+        self._tilt = (0.0, 0.0)
+        """while stale: the tilt (roll, pitch, rad) the level setpoint pulls back from"""
+        self._tilt_t = 0.0
+        self._tilt_rates = (0.0, 0.0)
+        """the roll and pitch rates the last stale setpoint commanded (rad/s)"""
         self._ground_hold = False
         self.on_stale: Callable[[float], None] | None = None
         """Called with the stale duration on each stale tick (the flight's failsafe)."""
@@ -352,14 +357,41 @@ class ControlLoop:
     # --- failsafe setpoints -------------------------------------------------------
 
     def _stale_setpoint(self, now: float) -> Setpoint:
-        """Stale telemetry: hold the compensators, level the vehicle at hover thrust."""
+        """Stale telemetry: hold the compensators, level the vehicle at the thrust that hovered.
+
+        The tilt levelled is the last ATTITUDE's, turned on by the rates the stale setpoints
+        have commanded since (dead reckoning, :func:`turned`), so the pull fades as the
+        vehicle comes level. Levelling on the held angle alone commanded the same rate for
+        as long as telemetry stayed away: with the uplink still working, a vehicle tilted
+        3° against wind was turned through level and on, to 34° in 2.7 s.
+        """
         if self.stale_since is None:
             self.stale_since = now
             self.controller.set_frozen(True)
+            attitude = self.state.attitude
+            # No attitude at all (dropped at an autopilot reboot): level means zero rates,
+            # and never the idle setpoint's zero thrust in the air.
+            self._tilt = (
+                (attitude.values[0], attitude.values[1]) if attitude is not None else (0.0, 0.0)
+            )
+        else:
+            self._tilt = turned(self._tilt, self._tilt_rates, now - self._tilt_t)
+        self._tilt_t = now
         if self.on_stale is not None:
             self.on_stale(now - self.stale_since)
-        attitude = self.state.attitude
-        # No attitude at all (dropped at an autopilot reboot): level means zero rates, and
-        # never the idle setpoint's zero thrust in the air.
-        level = (attitude.values[0], attitude.values[1]) if attitude is not None else (0.0, 0.0)
-        return self.controller.level_setpoint(*level)
+        setpoint = self.controller.level_setpoint(*self._tilt)
+        rates = setpoint.body_rates if isinstance(setpoint, RateSetpoint) else (0.0, 0.0)
+        self._tilt_rates = (rates[0], rates[1])
+        return setpoint
+
+
+def turned(tilt: tuple[float, float], rates: tuple[float, float], dt: float) -> tuple[float, float]:
+    """Roll and pitch (rad) after ``dt`` s of the body rates ``p, q`` (rad/s) and no yaw
+    rate, as an autopilot's rate loop that tracks them would turn the vehicle:
+    φ̇ = p + q·sin φ·tan θ, θ̇ = q·cos φ (the Euler-rate kinematics at r = 0)."""
+    roll, pitch = tilt
+    p, q = rates
+    return (
+        roll + (p + q * math.sin(roll) * math.tan(pitch)) * dt,
+        pitch + q * math.cos(roll) * dt,
+    )
