@@ -103,6 +103,42 @@ def test_a_signal_while_arming_disarms_the_vehicle_before_stopping(
     assert not any(line.startswith("landing") for line in ui.lines)
 
 
+def test_a_signal_whose_cancel_was_swallowed_while_arming_still_disarms(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Python 3.11's wait_for can swallow the cancel a signal sends while the arm command
+    waits for its answer: the abort stands, the arming completes, and the flight must
+    still stop unflown and disarm, not hold the armed vehicle on the ground at hover
+    thrust and then land it."""
+    import mavdq.service.runner as runner
+
+    flights: list[Flight] = []
+
+    class Seen(Flight):
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            super().__init__(*args, **kwargs)
+            flights.append(self)
+
+    class AbortAtArming(SignalAt):
+        def _send(self) -> None:
+            flights[0].abort("SIGINT")  # the handler's abort, its cancel lost
+
+    monkeypatch.setattr(runner, "Flight", Seen)
+    mocks: list[Any] = []
+
+    def build() -> Any:
+        mocks.append(build_autopilot("px4"))
+        return mocks[-1]
+
+    ui = AbortAtArming("arming", signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt):
+        fly(_plan(tmp_path), LinkChoice(url=None, mock_builder=build), ui)
+    assert ui.sent
+    assert "stopped while arming: disarming" in ui.lines and "disarmed" in ui.lines, ui.lines
+    assert not any("holding" in line or "landing" in line for line in ui.lines), ui.lines
+    assert not mocks[0].armed
+
+
 @pytest.mark.parametrize(
     "signum", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP], ids=["SIGINT", "SIGTERM", "SIGHUP"]
 )

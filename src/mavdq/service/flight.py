@@ -197,6 +197,9 @@ class Flight:
             except CommandRejected:
                 self._arm_sent = False  # refused outright: it did not arm
                 raise
+            # A signal while the arm command waited, its cancel swallowed: still unflown,
+            # so the vehicle is disarmed, not held armed on the ground and landed.
+            self._stop_if_interrupted()
             self.flown = True
             backend.watch_link(True)
             await self._fly_mission(loop, state)
