@@ -108,3 +108,42 @@ async def test_missing_device_and_bad_baud_are_user_errors(tmp_path) -> None:
     plain.write_bytes(b"")
     with pytest.raises(UserError, match="not a serial port"):
         SerialTransport.open(parse_connection(str(plain), baud=57600))
+
+
+async def test_a_device_that_stops_reading_gets_no_backlog_of_stale_setpoints(
+    pty_pair: tuple[int, str],
+) -> None:
+    """Past the kernel's buffer at most SEND_BACKLOG_BYTES wait; later frames are dropped
+    whole and counted, and what the device reads once it reads again is whole frames."""
+    from mavdq.link import MavlinkCodec
+    from mavdq.link.transports.serial import SEND_BACKLOG_BYTES
+
+    master, path = pty_pair
+    transport = SerialTransport.open(parse_connection(path, baud=57600))
+    codec = MavlinkCodec()
+    sent = 0
+    try:
+        while transport.send_errors < 50 and sent < 20_000:
+            frame = codec.encode(mavlink.MAVLink_attitude_message(sent, 0, 0, 0, 0, 0, 0))
+            transport.send(frame)
+            sent += 1
+            assert len(transport._writer._pending) <= SEND_BACKLOG_BYTES
+        assert transport.send_errors == 50, sent  # the bound was reached, and counted
+        os.set_blocking(master, False)
+        received = bytearray()
+        for _ in range(200):  # the device reads again: the backlog drains
+            with contextlib.suppress(BlockingIOError):
+                while chunk := os.read(master, 65536):
+                    received += chunk
+            if not transport._writer._pending:
+                break
+            await asyncio.sleep(0.01)
+        with contextlib.suppress(BlockingIOError):
+            received += os.read(master, 65536)
+        reader = MavlinkCodec(1, 1)
+        got = [m.time_boot_ms for m in reader.decode(bytes(received))]
+        assert reader.mav.total_receive_errors == 0 and not any(m is None for m in got)
+        assert len(got) == sent - transport.send_errors  # every frame not dropped, whole
+        assert got == sorted(got) and got[0] == 0
+    finally:
+        transport.close()

@@ -23,6 +23,12 @@ log = logging.getLogger(__name__)
 
 READ_CHUNK = 4096
 """bytes asked of one ``os.read`` when the fd is readable"""
+SEND_BACKLOG_BYTES = 1024
+"""what of mavdq's may wait for the device beyond the kernel's own tty buffer (4 KiB on
+Linux), about 20 setpoints; a frame past it is dropped and counted in ``send_errors``.
+A device that stops reading (a flight controller's USB port that stalls, a radio that
+holds CTS) would otherwise be sent every setpoint since, seconds late, once it reads
+again, where a gap is what the autopilot's offboard timeout is there to see."""
 
 
 def baud_constant(baud: int) -> int:
@@ -79,8 +85,8 @@ class PendingWriter:
     waits in a buffer until ``add_writer`` says the fd is writable again.
 
     A failed write loses its bytes (counted in ``dropped_bytes``, reported to
-    ``on_error``); so do bytes that would grow the buffer past ``max_pending``, as a
-    radio's full buffer drops them (``None``: no limit).
+    ``on_error``); so does a write that would grow the buffer past ``max_pending``, whole,
+    as a radio's full buffer drops it (``None``: no limit; reported to ``on_full``).
     """
 
     def __init__(
@@ -89,12 +95,14 @@ class PendingWriter:
         loop: asyncio.AbstractEventLoop,
         on_error: Callable[[OSError], None],
         max_pending: int | None = None,
+        on_full: Callable[[int], None] | None = None,
     ) -> None:
         self.dropped_bytes = 0
         self._fd = fd
         self._loop = loop
         self._on_error = on_error
         self._max_pending = max_pending
+        self._on_full = on_full
         self._pending = bytearray()
 
     def write(self, data: bytes) -> None:
@@ -122,6 +130,8 @@ class PendingWriter:
         limit = self._max_pending
         if limit is not None and len(self._pending) + len(data) > limit:
             self.dropped_bytes += len(data)
+            if self._on_full is not None:
+                self._on_full(len(data))
         else:
             self._pending += data
 
@@ -148,7 +158,9 @@ class SerialTransport(ByteTransport):
         self.lost = False
         self._fd: int | None = fd
         self._loop = loop
-        self._writer = PendingWriter(fd, loop, self._on_write_error)
+        self._writer = PendingWriter(
+            fd, loop, self._on_write_error, SEND_BACKLOG_BYTES, on_full=self._on_backlog_full
+        )
 
     @classmethod
     def open(cls, spec: SerialSpec) -> SerialTransport:
@@ -191,6 +203,10 @@ class SerialTransport(ByteTransport):
     def _on_write_error(self, exc: OSError) -> None:
         self.send_errors += 1
         log.warning("%s: write failed: %s", self.spec.url, exc.strerror)
+
+    def _on_backlog_full(self, size: int) -> None:
+        self.send_errors += 1
+        log.debug("%s: the device is not reading: %d bytes dropped", self.spec.url, size)
 
     def _on_readable(self) -> None:
         assert self._fd is not None
