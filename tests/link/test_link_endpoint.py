@@ -340,12 +340,19 @@ def test_a_sample_reaches_its_subscribers_before_the_tlog_and_the_file_keeps_the
     settings: LinkSettings,
 ) -> None:
     """Recording a telemetry packet must not delay the setpoint it triggers: the subscriber
-    runs first. A setpoint sent meanwhile writes the waiting packet first, so the tlog
-    reads in the order of the wire."""
+    runs first. A setpoint sent meanwhile writes the waiting packets first, all of its
+    read's, so the tlog reads in the order of the wire and its times never go back."""
     pipe = _Pipe()
     records: list[bytes] = []
+    stamps: list[int] = []
+    clock = iter(range(1_000, 10_000, 10))
+
+    def tlog(us: int, packet: bytes) -> None:
+        stamps.append(us)
+        records.append(packet)
+
     endpoint = MavlinkEndpoint(
-        pipe, settings, name="pipe", tlog=lambda _us, packet: records.append(packet)
+        pipe, settings, name="pipe", tlog=tlog, wall_clock=lambda: next(clock) / 1e6
     )
     recorded_at_call: list[int] = []
 
@@ -361,14 +368,15 @@ def test_a_sample_reaches_its_subscribers_before_the_tlog_and_the_file_keeps_the
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     pipe.receiver(attitude(1).pack(mav) + attitude(2).pack(mav))  # one datagram, two samples
     pipe.receiver(attitude(3).pack(mav))
-    assert recorded_at_call == [0, 2, 4]
+    assert recorded_at_call == [0, 3, 4]
     parser = mavlink.MAVLink(None)
     order = [(m.get_type(), m.time_boot_ms) for m in map(parser.decode, map(bytearray, records))]
     assert order == [
         ("ATTITUDE", 1),
-        ("SET_ATTITUDE_TARGET", 1),
         ("ATTITUDE", 2),
+        ("SET_ATTITUDE_TARGET", 1),
         ("SET_ATTITUDE_TARGET", 2),
         ("ATTITUDE", 3),
         ("SET_ATTITUDE_TARGET", 3),
     ]
+    assert stamps == sorted(stamps)

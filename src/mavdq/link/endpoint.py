@@ -368,14 +368,17 @@ class MavlinkEndpoint:
 
     def _dispatch(self, messages: list[Message], t: float, tlog: bool) -> None:
         stats = self.stats
+        if tlog:  # all of the read first: a setpoint a subscriber sends follows them all
+            pending = self._tlog_inbound
+            for msg in messages:
+                if msg.get_type() != "BAD_DATA":
+                    pending.append(msg)
         for msg in messages:
             msg_type = msg.get_type()
             if msg_type == "BAD_DATA":
                 self._count_bad(msg)
                 continue
             stats.packets_in += 1
-            if tlog:
-                self._tlog_inbound.append(msg)
             self._check_sequence(msg)
             if self._filters and not all(accept(msg) for accept in self._filters):
                 stats.filtered += 1
@@ -393,7 +396,8 @@ class MavlinkEndpoint:
 
         They are written after their subscribers ran, so that recording a telemetry sample
         never delays the setpoint it triggers; a setpoint sent meanwhile writes them first
-        (:meth:`send`), and the file keeps the order of the wire.
+        (:meth:`send`), every message of its read (a PX4 datagram carries several), and
+        the file keeps the order of the wire, its timestamps never going back.
         """
         assert self._tlog is not None
         pending, self._tlog_inbound = self._tlog_inbound, []
