@@ -74,6 +74,23 @@ async def test_acks_for_other_commands_or_other_gcs_are_ignored(
     assert (await sender(px4, settings).long(SET_MODE, (1, 4))).result == ACCEPTED
 
 
+async def test_an_ack_from_another_component_of_the_vehicle_is_not_the_autopilots(
+    px4: Linked, settings: LinkSettings
+) -> None:
+    """A camera (component 100) of the same system refusing the same command number for
+    itself must not end the autopilot's command as refused."""
+
+    def camera_first(msg: object) -> list[int]:
+        camera = mavlink.MAVLink_command_ack_message(
+            SET_MODE, mavlink.MAV_RESULT_DENIED, 0, 0, 255, 190
+        )
+        px4.peer.write(px4.peer.pack(camera, component=mavlink.MAV_COMP_ID_CAMERA))
+        return [ACCEPTED]
+
+    px4.peer.commands[SET_MODE] = camera_first
+    assert (await sender(px4, settings).long(SET_MODE, (1, 4))).result == ACCEPTED
+
+
 @pytest.mark.parametrize(
     ("result", "name"),
     [

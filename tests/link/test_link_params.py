@@ -146,6 +146,25 @@ async def test_a_stale_echo_before_the_real_one_does_not_fail_the_set(
     assert len(peer.of_type("PARAM_SET")) == 1
 
 
+async def test_a_gimbals_parameter_of_the_same_name_is_not_the_autopilots(
+    ardupilot: Linked, settings: LinkSettings
+) -> None:
+    """PARAM_VALUE is broadcast: another component of the vehicle (a gimbal, 154) may send
+    a parameter of the same name, which must not answer the read of the autopilot's."""
+    peer = ardupilot.peer
+    peer.set_param("GUID_TIMEOUT", 3.0, REAL32)
+    original = peer._on_param_request_read
+
+    def gimbal_first(msg: object) -> None:
+        gimbal = mavlink.MAVLink_param_value_message(b"GUID_TIMEOUT", 99.0, REAL32, 1, 0)
+        peer.write(peer.pack(gimbal, component=mavlink.MAV_COMP_ID_GIMBAL))
+        original(msg)
+
+    peer._on_param_request_read = gimbal_first
+    params = ParamClient(ardupilot.endpoint, settings.params, C_CAST)
+    assert (await params.get("GUID_TIMEOUT")).value == 3.0
+
+
 async def test_names_longer_than_16_are_refused_before_sending(
     px4: Linked, settings: LinkSettings
 ) -> None:

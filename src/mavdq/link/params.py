@@ -163,8 +163,12 @@ class ParamClient:
     ) -> ParamValue:
         target = self.endpoint.require_target()
 
-        def answers(msg: Message) -> bool:
-            return msg.param_id == name and msg.get_srcSystem() == target.system
+        def answers(msg: Message) -> bool:  # the autopilot's, not a gimbal's of that name
+            return (
+                msg.param_id == name
+                and msg.get_srcSystem() == target.system
+                and msg.get_srcComponent() == target.component
+            )
 
         other: list[ParamValue] = []
         got: list[ParamValue] = []

@@ -146,13 +146,19 @@ def command_long(
 
 def ack_for_us(endpoint: MavlinkEndpoint, command: int) -> Callable[[Message], bool]:
     """A COMMAND_ACK answering ``command`` from the target to this GCS (MAVLink command
-    protocol: matched by ``command`` and source; an ACK addressed elsewhere is not ours)."""
+    protocol: matched by ``command`` and source, system and component: another component
+    of the vehicle, a camera or a companion, may answer the same command number for
+    itself; an ACK addressed elsewhere is not ours)."""
     target = endpoint.require_target()
     our_system = endpoint.codec.mav.srcSystem
     our_component = endpoint.codec.mav.srcComponent
 
     def ours(ack: Message) -> bool:
-        if ack.command != command or ack.get_srcSystem() != target.system:
+        if (
+            ack.command != command
+            or ack.get_srcSystem() != target.system
+            or ack.get_srcComponent() != target.component
+        ):
             return False
         # target_system is a MAVLink 2 extension; 0 means "not filled in".
         if ack.target_system not in (0, our_system):
