@@ -78,7 +78,9 @@ async def test_one_readiness_event_reads_at_most_drain_max_datagrams(
     assert [int.from_bytes(d, "big") for d in reads.data] == list(range(DRAIN_MAX + 3))
 
 
-async def test_udpin_answers_whoever_spoke_last(udpin: UdpTransport, sender: socket.socket) -> None:
+async def test_udpin_answers_whoever_spoke_mavlink_last(
+    udpin: UdpTransport, sender: socket.socket
+) -> None:
     other = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     other.bind(("127.0.0.1", 0))
     other.setblocking(False)
@@ -87,11 +89,17 @@ async def test_udpin_answers_whoever_spoke_last(udpin: UdpTransport, sender: soc
     try:
         udpin.send(b"nobody yet")
         assert udpin.unsent == 1
-        sender.sendto(b"a", udpin.local_address)
-        other.sendto(b"b", udpin.local_address)
+        sender.sendto(b"\xfda", udpin.local_address)  # MAVLink 2's first byte
+        other.sendto(b"\xfeb", udpin.local_address)  # MAVLink 1's
         await until(lambda: len(reads.data) == 2)
         udpin.send(b"to the last")
         assert other.recvfrom(100) == (b"to the last", udpin.local_address)
+        # a stray datagram that is no MAVLink is read (the parser counts it), and the
+        # setpoints stay with the last to speak MAVLink
+        sender.sendto(b"junk", udpin.local_address)
+        await until(lambda: len(reads.data) == 3)
+        udpin.send(b"still there")
+        assert other.recvfrom(100) == (b"still there", udpin.local_address)
     finally:
         other.close()
 

@@ -1,6 +1,6 @@
 """Connection strings as MAVProxy and pymavlink users type them (DESIGN §6).
 
-``udpin:0.0.0.0:14540``  listen on a UDP port; replies go to the last sender
+``udpin:0.0.0.0:14540``  listen on a UDP port; replies go to the last sender of MAVLink
 ``udpout:10.0.0.2:14550`` send to a UDP port; replies come back to our socket
 ``tcp:127.0.0.1:5760``   TCP client (ArduPilot SITL)
 ``/dev/ttyUSB0``         serial device; the baud rate from ``--baud``,

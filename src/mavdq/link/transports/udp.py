@@ -1,4 +1,5 @@
-"""UDP as pymavlink does it: ``udpin`` listens and answers the last sender, ``udpout`` sends."""
+"""UDP as pymavlink does it: ``udpin`` listens and answers the last sender of MAVLink,
+``udpout`` sends."""
 
 from __future__ import annotations
 
@@ -22,6 +23,8 @@ DRAIN_MAX = 64
 """Datagrams one readiness event reads at most before the loop runs anything else."""
 RECV_SIZE = 65535
 """the largest UDP payload (asyncio's datagram transport reads this much too)"""
+MAVLINK_MAGIC = (0xFD, 0xFE)
+"""the first byte of a MAVLink 2 and of a MAVLink 1 frame"""
 
 
 class UdpTransport(ByteTransport):
@@ -148,8 +151,10 @@ class UdpTransport(ByteTransport):
             except OSError as exc:
                 self._error(exc)
                 return
-            if self.spec.mode == "udpin":
-                self.peer = addr  # pymavlink udpin: reply to whoever spoke last
+            if self.spec.mode == "udpin" and data and data[0] in MAVLINK_MAGIC:
+                # pymavlink udpin: reply to whoever spoke last, in MAVLink (one stray
+                # datagram of anything else sent every setpoint after it astray)
+                self.peer = addr
             self._receiver(data)
 
     def _error(self, exc: OSError) -> None:
