@@ -240,9 +240,9 @@ class DecoupledController:
         own account: the model's hover thrust (the weight at torque level) plus what its
         compensator had learned, its last unsaturated ``u_R`` (:attr:`height_limit_shift`),
         divided by the tilt as a tick divides it, within the thrust range. The model's
-        hover thrust alone dropped a 20 % heavy vehicle 0.45 m in one second of stale
-        telemetry. A non-finite angle counts as level: NaN passes every clamp (a roll rate
-        at the limit)."""
+        hover thrust alone took a 20 % heavy vehicle from 2.0 m down to 1.28 m through
+        0.9 s of stale telemetry and the recovery after it. A non-finite angle counts as
+        level: NaN passes every clamp (a roll rate at the limit)."""
         if not (isfinite(roll) and isfinite(pitch)):
             roll = pitch = 0.0
         tilt = tilt_factor(roll, pitch) if self.tilt_compensation else 1.0
