@@ -4,6 +4,7 @@ its attempts."""
 
 from __future__ import annotations
 
+import asyncio
 from typing import Any
 
 import pytest
@@ -114,3 +115,61 @@ def test_a_request_needs_a_positive_resend_period() -> None:
 
     with pytest.raises(ValueError, match="resend_s must be > 0"):
         asyncio.run(ask())
+
+
+class _Scripted:
+    """An in-memory transport: each COMMAND_LONG mavdq sends is handed to ``on_command``,
+    whose packets come back on the next turn of the loop."""
+
+    def __init__(self) -> None:
+        self.receiver: Any = None
+        self.mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+        self._parser = mavlink.MAVLink(None)
+        self.on_command: Any = lambda msg: []
+
+    def set_receiver(self, callback: Any) -> None:
+        self.receiver = callback
+
+    def close(self) -> None:
+        pass
+
+    def send(self, data: bytes) -> None:
+        for msg in self._parser.parse_buffer(data) or []:
+            if msg.get_type() == "COMMAND_LONG":
+                packets = b"".join(p.pack(self.mav) for p in self.on_command(msg))
+                if packets:
+                    asyncio.get_running_loop().call_soon(self.receiver, packets)
+
+
+async def test_a_late_refusal_of_the_request_before_does_not_end_the_next(
+    settings: Any,
+) -> None:
+    """An ACK names its command, not the message asked for: the ACKs of a request that its
+    message answered on the third send may come after it, and an UNSUPPORTED among them
+    must not end the next request (for another message) as its refusal."""
+    from mavdq.link import MavlinkEndpoint
+
+    link = _Scripted()
+    endpoint = MavlinkEndpoint(link, settings, name="scripted")
+    link.receiver(link.mav.heartbeat_encode(2, 12, 0, 0, 4, 3).pack(link.mav))
+    first: list[Any] = []
+
+    def answer_the_third(msg: Any) -> list[Any]:  # SYS_STATUS; its ACKs still on their way
+        first.append(msg)
+        return [_sys_status()] if len(first) == 3 else []
+
+    link.on_command = answer_the_third
+    asked = await request_message(endpoint, "SYS_STATUS", resend_s=0.05, timeout_s=TIMEOUT_S)
+    assert asked.answer is not None and asked.attempts == 3
+    second: list[Any] = []
+
+    def late_refusal_then_answer(msg: Any) -> list[Any]:
+        second.append(msg)
+        if len(second) == 1:  # one of the first request's ACKs arrives now
+            return [mavlink.MAVLink_command_ack_message(REQUEST, mavlink.MAV_RESULT_UNSUPPORTED)]
+        return [mavlink.MAVLink_attitude_message(1, 0, 0, 0, 0, 0, 0)]
+
+    link.on_command = late_refusal_then_answer
+    asked = await request_message(endpoint, "ATTITUDE", resend_s=0.05, timeout_s=TIMEOUT_S)
+    assert asked.answer is not None and asked.answer.get_type() == "ATTITUDE"
+    assert asked.attempts == 2

@@ -12,14 +12,16 @@ the other sends may still be on their way (a slow radio: the first ACK came afte
 resend) and would answer the next request of the same command, whose own request may
 have been lost (the second of two SET_MESSAGE_INTERVAL, never asked again). So an
 exchange that sent N times leaves N - 1 late ACKs to be expected, for as long again as
-its answer took, and the next exchange of that command passes over that many: at worst,
-when they never come, it waits one resend for its answer.
+its answer took; those that come before the next exchange of that command are counted
+off, and the next exchange passes over the rest: at worst, when they never come, it
+waits one resend for its answer (:func:`~mavdq.link.requests.owe_late_acks`, which
+``request_message`` shares: its answer is the message, so it owes each send's ACK it
+has not seen).
 """
 
 from __future__ import annotations
 
 import asyncio
-import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -31,16 +33,13 @@ from mavdq.link.requests import (
     ask_until_answered,
     command_long,
     command_name,
+    late_acks,
+    owe_late_acks,
     result_name,
 )
 from mavdq.link.settings import CommandSettings
 
 __all__ = ["CommandAck", "CommandSender", "command_name", "result_name"]
-
-_LATE_ACKS: weakref.WeakKeyDictionary[MavlinkEndpoint, dict[int, tuple[int, float]]] = (
-    weakref.WeakKeyDictionary()
-)
-"""per link, per command: late ACKs still expected (count) and until when (loop time)"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -81,18 +80,11 @@ class CommandSender:
             self.endpoint.send(command_long(self.endpoint, command, params, attempt))
 
         loop = asyncio.get_running_loop()
-        late = _LATE_ACKS.setdefault(self.endpoint, {})
-        expected, until = late.pop(command, (0, 0.0))
+        late = late_acks(self.endpoint, command)
         addressed = ack_for_us(self.endpoint, command)
 
         def ours(ack: Message) -> bool:
-            nonlocal expected
-            if not addressed(ack):
-                return False
-            if expected > 0 and loop.time() < until:
-                expected -= 1  # an answer to a resend of the exchange before
-                return False
-            return True
+            return addressed(ack) and not late()
 
         started = loop.time()
         with self.endpoint.queue("COMMAND_ACK", predicate=ours) as acks:
@@ -113,9 +105,7 @@ class CommandSender:
                     command,
                     None,
                 )
-            if asked.attempts > 1:
-                answered = loop.time()
-                late[command] = (asked.attempts - 1, answered + (answered - started))
+            owe_late_acks(self.endpoint, command, asked.attempts - 1, started)
             ack = await self._final(acks, asked.answer, command, target.system)
         if ack.result != mavlink.MAV_RESULT_ACCEPTED:
             raise CommandRejected(

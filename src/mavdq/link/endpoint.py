@@ -165,6 +165,13 @@ class MessageQueue:
         """The next message; ``TimeoutError`` if none arrives within ``timeout`` s."""
         return await asyncio.wait_for(self._queue.get(), timeout)
 
+    def drain(self) -> list[Message]:
+        """The messages collected and not taken yet (what came behind an exchange's answer)."""
+        left: list[Message] = []
+        while not self._queue.empty():
+            left.append(self._queue.get_nowait())
+        return left
+
     def close(self) -> None:
         for subscription in self._subscriptions:
             subscription.cancel()

@@ -17,11 +17,12 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from mavdq.link.codec import mavlink
-from mavdq.link.endpoint import MavlinkEndpoint, Message, MessageQueue, Target
+from mavdq.link.endpoint import MavlinkEndpoint, Message, MessageQueue, Subscription, Target
 from mavdq.link.errors import CommandRejected
 
 log = logging.getLogger(__name__)
@@ -144,6 +145,73 @@ def command_long(
     return msg
 
 
+@dataclass
+class _Owed:
+    """ACKs of one command still expected on a link, until when (loop time), and the
+    subscription that counts those that come between two exchanges."""
+
+    count: int
+    until: float
+    subscription: Subscription | None = None
+
+
+_LATE_ACKS: weakref.WeakKeyDictionary[MavlinkEndpoint, dict[int, _Owed]] = (
+    weakref.WeakKeyDictionary()
+)
+"""per link, per command: the late ACKs the last exchange left owed"""
+
+
+def late_acks(endpoint: MavlinkEndpoint, command: int) -> Callable[[], bool]:
+    """For an exchange of ``command`` about to start: ``skip()`` says True for each of the
+    ACKs the last exchange of that command on this link left owed (:func:`owe_late_acks`)
+    and that did not come before this one began, while they may still come. An ACK names
+    its command, not the send it answers (:mod:`mavdq.link.commands`)."""
+    loop = asyncio.get_running_loop()
+    owed = _LATE_ACKS.setdefault(endpoint, {}).pop(command, None)
+    expected, until = (0, 0.0)
+    if owed is not None:
+        if owed.subscription is not None:
+            owed.subscription.cancel()
+        expected, until = owed.count, owed.until
+
+    def skip() -> bool:
+        nonlocal expected
+        if expected > 0 and loop.time() < until:
+            expected -= 1  # an answer to a send of the exchange before
+            return True
+        return False
+
+    return skip
+
+
+def owe_late_acks(endpoint: MavlinkEndpoint, command: int, count: int, started: float) -> None:
+    """An exchange of ``command`` that began at ``started`` (loop time) ends with ``count``
+    of its sends' ACKs not seen: those that still come before the next exchange of it
+    are counted off, and the next one passes over the rest, for as long again as this
+    one took (PX4 sends a requested message before its ACK: that ACK comes at once)."""
+    owing = _LATE_ACKS.setdefault(endpoint, {})
+    previous = owing.pop(command, None)
+    if previous is not None and previous.subscription is not None:
+        previous.subscription.cancel()
+    if count <= 0:
+        return
+    loop = asyncio.get_running_loop()
+    now = loop.time()
+    owed = _Owed(count, now + (now - started))
+    addressed = ack_for_us(endpoint, command)
+
+    def paid(msg: Message, _t: float) -> None:
+        if not addressed(msg):
+            return
+        owed.count -= 1
+        if (owed.count <= 0 or loop.time() >= owed.until) and owed.subscription is not None:
+            owed.subscription.cancel()
+            owed.subscription = None
+
+    owed.subscription = endpoint.subscribe("COMMAND_ACK", paid)
+    owing[command] = owed
+
+
 def ack_for_us(endpoint: MavlinkEndpoint, command: int) -> Callable[[Message], bool]:
     """A COMMAND_ACK answering ``command`` from the target to this GCS (MAVLink command
     protocol: matched by ``command`` and source, system and component: another component
@@ -195,6 +263,8 @@ async def request_message(
     args = (float(msg_id),) if params is None else tuple(params)
     source = from_target(target)
     acked = ack_for_us(endpoint, command)
+    late = late_acks(endpoint, command)  # a refusal of the request before is not this one's
+    acks = 0
     refusals: list[int] = []
 
     def refused(result: int) -> CommandRejected:
@@ -206,8 +276,12 @@ async def request_message(
         )
 
     def is_answer(msg: Message) -> bool:
+        nonlocal acks
         if msg.get_type() == "COMMAND_ACK":
-            if acked(msg) and msg.result not in _FINAL_OR_PENDING:
+            if not acked(msg) or late():
+                return False
+            acks += 1
+            if msg.result not in _FINAL_OR_PENDING:
                 if msg.result == mavlink.MAV_RESULT_UNSUPPORTED:
                     raise refused(msg.result)
                 refusals.append(msg.result)
@@ -217,10 +291,20 @@ async def request_message(
     def send(attempt: int) -> None:
         endpoint.send(command_long(endpoint, command, args, attempt))
 
+    started = asyncio.get_running_loop().time()
     with endpoint.queue(name, "COMMAND_ACK", predicate=source) as replies:
         asked = await ask_until_answered(
             send, replies, is_answer, resend_s=resend_s, timeout_s=timeout_s, kind=name
         )
+        # PX4 sends the message, then its ACK: often in the same read, behind the answer
+        acks += sum(
+            1
+            for msg in replies.drain()
+            if msg.get_type() == "COMMAND_ACK" and acked(msg) and not late()
+        )
+    # the message answers, not an ACK: each send's ACK not seen yet may still come, and
+    # would read as the next request's (an UNSUPPORTED for another message ended it)
+    owe_late_acks(endpoint, command, asked.attempts - acks, started)
     if asked.answer is None and refusals:
         raise refused(refusals[-1])
     return asked
