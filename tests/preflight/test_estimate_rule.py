@@ -8,7 +8,7 @@ from typing import Any
 import pytest
 
 from mavdq.link.codec import MavlinkCodec, mavlink
-from mavdq.preflight.readiness import _Readiness, estimate_not_ready
+from mavdq.preflight.readiness import _Readiness, estimate_not_ready, prearm_verdict
 
 GOOD = (
     mavlink.ESTIMATOR_ATTITUDE
@@ -68,3 +68,35 @@ def test_failing_prearm_checks_hold_the_flight_and_what_has_not_arrived_does_not
     assert estimate_not_ready(estimator_status(GOOD), sys_status(True)) == ""
     assert "pre-arm" in estimate_not_ready(estimator_status(GOOD), sys_status(False))
     assert "pre-arm" in estimate_not_ready(None, sys_status(False))
+
+
+def _sys_status_bits(present: int, enabled: int, health: int) -> Any:
+    return _decoded(mavlink.MAVLink_sys_status_message(present, enabled, health, *(0,) * 10))
+
+
+def test_each_autopilots_pre_arm_bits_are_read_as_it_sets_them() -> None:
+    """PX4 (streams/SYS_STATUS.hpp) sets MAV_SYS_STATUS_PREARM_CHECK in health alone: its
+    verdict is read there, pass and fail. ArduPilot sets it present always and enabled
+    while any arming check is: with ARMING_CHECK 0 there is no verdict, and nothing
+    waits on one."""
+    px4_pass, px4_fail = _sys_status_bits(0, 0, PREARM), _sys_status_bits(0, 0, 0)
+    assert prearm_verdict(px4_pass)[0] is True
+    assert prearm_verdict(px4_fail)[0] is False
+    assert "pre-arm" in estimate_not_ready(estimator_status(GOOD), px4_fail)
+    no_checks = _sys_status_bits(PREARM, 0, 0)  # ArduPilot, ARMING_CHECK 0
+    verdict, detail = prearm_verdict(no_checks)
+    assert verdict is None and "ARMING_CHECK" in detail
+    assert estimate_not_ready(ekf_status_report(GOOD), no_checks) == ""
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_the_mock_sets_the_pre_arm_bits_as_its_autopilot_does(flavour: str) -> None:
+    from mavdq.sim.autopilot import telemetry
+
+    for can_arm in (True, False):
+        msg = telemetry.sys_status(True, can_arm, flavour=flavour)
+        present = msg.onboard_control_sensors_present & PREARM
+        enabled = msg.onboard_control_sensors_enabled & PREARM
+        assert bool(present) == bool(enabled) == (flavour == "ardupilot")
+        assert bool(msg.onboard_control_sensors_health & PREARM) is can_arm
+        assert prearm_verdict(_decoded(msg))[0] is can_arm

@@ -74,14 +74,22 @@ def flags_verdict(flags_msg: Message) -> tuple[bool, str]:
 
 
 def prearm_verdict(sys_status: Message | None) -> tuple[bool | None, str]:
-    """(True/False, detail), or (None, ...) when the autopilot does not report it."""
+    """(True/False, detail), or (None, ...) when the autopilot runs no pre-arm checks.
+
+    common.xml MAV_SYS_STATUS_PREARM_CHECK: "Pre-arm check status. Always healthy when
+    armed." Its health bit is the verdict; the other two say whether there is one.
+    ArduPilot (GCS_Common.cpp update_sensor_status_flags) sets it present always and
+    enabled while any arming check is: present but not enabled is ARMING_CHECK 0, no
+    verdict. PX4 (streams/SYS_STATUS.hpp) sets health alone, while it could arm in its
+    current mode, never present or enabled, so neither means PX4's verdict in health
+    (MAVSDK's is_armable reads health alone too).
+    """
     if sys_status is None:
         return False, "no SYS_STATUS"
-    # common.xml MAV_SYS_STATUS_PREARM_CHECK: "Pre-arm check status. Always healthy
-    # when armed." PX4 (streams/SYS_STATUS.hpp) and ArduPilot (AP_Arming) both set it.
     bit = mavlink.MAV_SYS_STATUS_PREARM_CHECK
-    if not sys_status.onboard_control_sensors_present & bit:
-        return None, "pre-arm state not reported in SYS_STATUS"
+    present = sys_status.onboard_control_sensors_present & bit
+    if present and not sys_status.onboard_control_sensors_enabled & bit:
+        return None, "no pre-arm checks enabled (ArduPilot ARMING_CHECK 0)"
     if sys_status.onboard_control_sensors_health & bit:
         return True, "pre-arm checks pass"
     return False, "pre-arm checks fail"

@@ -313,6 +313,7 @@ class MavlinkHandlers(Generic[ModeT]):
             self.estimator_ready,
             self.armed or self.prearm_ok(),
             telemetry.rc_receiver_bits(self.flavour, self.fcfg.rc_present),
+            self.flavour,
         )
 
     def _build_local_position(self) -> mavlink.MAVLink_local_position_ned_message:

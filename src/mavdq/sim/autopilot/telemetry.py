@@ -36,7 +36,7 @@ SENSORS_ALWAYS_HEALTHY = (
 # Healthy only once the simulated estimator has converged.
 SENSORS_WHEN_ESTIMATOR_READY = mavlink.MAV_SYS_STATUS_SENSOR_GPS | mavlink.MAV_SYS_STATUS_AHRS
 PREARM = mavlink.MAV_SYS_STATUS_PREARM_CHECK
-SENSORS_PRESENT = SENSORS_ALWAYS_HEALTHY | SENSORS_WHEN_ESTIMATOR_READY | PREARM
+SENSORS_PRESENT = SENSORS_ALWAYS_HEALTHY | SENSORS_WHEN_ESTIMATOR_READY
 
 # ESTIMATOR_STATUS flags PX4's EKF2 sets with a GNSS fix
 # (PX4 src/modules/mavlink/streams/ESTIMATOR_STATUS.hpp).
@@ -228,23 +228,34 @@ def rc_receiver_bits(flavour: str, rc_present: bool) -> tuple[int, int, int]:
     return (0, bit, 0) if flavour == "px4" else (0, 0, 0)
 
 
+def prearm_bits(flavour: str, can_arm: bool) -> tuple[int, int, int]:
+    """SYS_STATUS (present, enabled, health) bits of MAV_SYS_STATUS_PREARM_CHECK, as each
+    autopilot sets them. PX4 (streams/SYS_STATUS.hpp): health alone, while it could arm
+    in its current mode (``health_report.can_arm_mode_flags``), never present or enabled.
+    ArduPilot (GCS_Common.cpp update_sensor_status_flags): always present; enabled while
+    any arming check is (the mock's are), healthy while armed or its checks pass."""
+    health = PREARM if can_arm else 0
+    return (0, 0, health) if flavour == "px4" else (PREARM, PREARM, health)
+
+
 def sys_status(
     estimator_ready: bool,
     can_arm: bool,
     rc: tuple[int, int, int] = (0, 0, 0),
+    flavour: str = "px4",
 ) -> mavlink.MAVLink_sys_status_message:
-    """Pre-arm health (MAV_SYS_STATUS_PREARM_CHECK) is set only when arming would pass;
-    ``rc`` is :func:`rc_receiver_bits`."""
+    """Pre-arm health (MAV_SYS_STATUS_PREARM_CHECK) is set only when arming would pass,
+    with the flavour's other bits (:func:`prearm_bits`); ``rc`` is
+    :func:`rc_receiver_bits`."""
     health = SENSORS_ALWAYS_HEALTHY
     if estimator_ready:
         health |= SENSORS_WHEN_ESTIMATOR_READY
-    if can_arm:
-        health |= PREARM
+    prearm_present, prearm_enabled, prearm_health = prearm_bits(flavour, can_arm)
     rc_present, rc_enabled, rc_health = rc
     return mavlink.MAVLink_sys_status_message(
-        SENSORS_PRESENT | rc_present,
-        SENSORS_PRESENT | rc_enabled,
-        health | rc_health,
+        SENSORS_PRESENT | prearm_present | rc_present,
+        SENSORS_PRESENT | prearm_enabled | rc_enabled,
+        health | prearm_health | rc_health,
         150,  # load, permille
         16_200,  # mV: a 4S pack
         -1,  # current unknown
