@@ -574,6 +574,50 @@ def test_a_resumed_flight_keeps_what_its_controller_had_learned(
     assert error < most, (controller, scenario, axis, error)
 
 
+def test_a_step_resumed_after_a_cut_goes_on_from_where_the_loss_stopped_it(
+    tmp_path: Path,
+) -> None:
+    """A link cut at the start of a shaped 5 m step, resumed: the mission's clock goes on
+    from the loss, and the compensators wait for offboard. When the reference had run on
+    through the outage (to 1.5 m ahead, moving) and the compensators had wound up against
+    the autopilot's Hold, the vehicle pitched to 29° at 2.65 m/s (2.4° and 1.0 m/s uncut)."""
+    import yaml
+
+    config = write_config(tmp_path, "x650-wall-clock.yaml")
+    mission = {
+        "name": "resumed_step",
+        "config": str(config),
+        "takeoff": {"height_m": 1.0, "duration_s": 2.0, "settle_s": 1.0},
+        "phases": [
+            {"name": "h1", "kind": "hover", "at": {"north": 0, "east": 0, "height": 1.0},
+             "duration_s": 3.0, "settle_s": 1.0},
+            {"name": "go", "kind": "step", "to": {"north": 5.0, "east": 0, "height": 1.0},
+             "shape_s": 12.0, "duration_s": 16.0, "settle_s": 6.0},
+        ],
+        "criteria": {"steady_max_abs": {"x": 1.0, "y": 1.0, "z": 1.0}},
+    }  # fmt: skip
+    mission_path = tmp_path / "resumed_step.yaml"
+    mission_path.write_text(yaml.safe_dump(mission), encoding="utf-8")
+    plan = FlightPlan(
+        mission=load_mission(mission_path),
+        mission_path=str(mission_path),
+        config=load_controller_config(REPO / "configs/x650.yaml"),
+        config_path="configs/x650.yaml",
+        log_dir=tmp_path / "log",
+        arm_allowed=True,
+        builtin_mock=True,
+        set_params=True,
+        resume=True,
+    )
+    link = LinkChoice(url=None, mock_link=lambda inner: ScriptedLink(inner, [(5.0, _cut(5.0))]))
+    report = fly(plan, link, _Quiet()).report
+    assert report["link_watch"]["resumes"] == 1, report["failsafes"]
+    flown = [r for r in csv_rows(tmp_path / "log") if r["phase"] == "go" and r["stale"] == "0"]
+    assert max(abs(float(r["pitch"])) for r in flown) < math.radians(6.0)
+    assert max(float(r["vx"]) for r in flown) < 1.3
+    assert max(float(r["true_x"]) for r in flown) == pytest.approx(5.0, abs=0.1)
+
+
 def test_resume_refuses_when_someone_else_changed_the_mode(tmp_path: Path) -> None:
     def gcs_lands_it(link: ScriptedLink, now: float) -> None:
         link.inject(command_long(mavlink.MAV_CMD_NAV_LAND))

@@ -180,6 +180,9 @@ class ControlLoop:
         self._mode = LoopMode.IDLE
         self.reference: ReferenceSource | None = None
         self.mission_start = 0.0
+        self._stopped_at = 0.0
+        """loop time the mission was last flown on fresh telemetry before a stop(): a
+        resume's mission clock goes on from there"""
         self.stale_since: float | None = None
         self._tilt = (0.0, 0.0)
         """while stale: the tilt (roll, pitch, rad) the level setpoint pulls back from"""
@@ -232,6 +235,9 @@ class ControlLoop:
 
     def stop(self) -> None:
         """Send nothing more (the autopilot's own logic takes over)."""
+        if self._mode is not LoopMode.STOPPED:
+            stale = self.stale_since
+            self._stopped_at = self._loop.time() if stale is None else stale
         self._mode = LoopMode.STOPPED
         self._collect.stop()
         if self._deadline is not None:
@@ -255,10 +261,21 @@ class ControlLoop:
     def resume(self) -> None:
         """After a link loss (the loop stopped): fly the same reference again from the
         current state, the controller resumed (no transient, what it had learned of the
-        disturbances kept), while offboard is re-entered."""
+        disturbances kept), while offboard is re-entered.
+
+        The mission's clock goes on from where the loss stopped it (from the first stale
+        tick, when telemetry went first): the autopilot's failsafe held the vehicle
+        meanwhile, and a reference that had run on through the outage (3 s to call the
+        loss, up to ``link_resume_wait_s`` more) was a jump, a moving one, at the resume.
+        Until offboard is back the autopilot ignores the setpoints, so the compensators are
+        held: that missing response is no disturbance. (Both together took a shaped 5 m
+        step resumed after a 5 s cut to 29° of pitch; now 2.5°, as flown without the cut.)
+        """
         assert self.reference is not None, "resume() before fly()"
+        self.mission_start += self._loop.time() - self._stopped_at
         self.controller.resume(self.state.vehicle_state(), self.reference(self.mission_time())[1])
         self._mode = LoopMode.RESUMING
+        self.controller.set_frozen(True)
         self.start()
 
     def resumed(self) -> bool:
@@ -267,6 +284,8 @@ class ControlLoop:
         if self._mode is not LoopMode.RESUMING:
             return False
         self._mode = LoopMode.FLYING
+        if self.stale_since is None:
+            self.controller.set_frozen(self._compensators_held())
         return True
 
     @property
@@ -279,10 +298,14 @@ class ControlLoop:
     def ground_hold(self, hold: bool) -> None:
         self._ground_hold = hold
         if self.stale_since is None:
-            self.controller.set_frozen(self._frozen_on_ground())
+            self.controller.set_frozen(self._compensators_held())
 
-    def _frozen_on_ground(self) -> bool:
-        """Whether the ground hold freezes this controller (its ``holds_on_ground``)."""
+    def _compensators_held(self) -> bool:
+        """Whether the compensators are held with the telemetry fresh: offboard being
+        re-entered (:meth:`resume`), or the ground hold of a controller that
+        ``holds_on_ground``."""
+        if self._mode is LoopMode.RESUMING:
+            return True
         return self._ground_hold and self.controller.holds_on_ground
 
     def mission_time(self) -> float:
@@ -317,7 +340,7 @@ class ControlLoop:
         else:
             if self.stale_since is not None:
                 self.stale_since = None
-                self.controller.set_frozen(self._frozen_on_ground())
+                self.controller.set_frozen(self._compensators_held())
             assert self.reference is not None
             phase, reference = self.reference(mission_t)
             try:
