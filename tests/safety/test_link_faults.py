@@ -17,6 +17,7 @@ import math
 import subprocess
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 from link_harness import (
@@ -467,18 +468,8 @@ def _fly_lockstep(
     scenario: str = "default",
 ) -> tuple[dict, ScriptedLink, list]:
     mission_path = write_hover(tmp_path, hover_s=hover_s, height_m=height_m)
-    mission = load_mission(mission_path)
-    plan = FlightPlan(
-        mission=mission,
-        mission_path=str(mission_path),
-        config=load_controller_config(REPO / "configs/x650.yaml"),
-        config_path="configs/x650.yaml",
-        log_dir=tmp_path / "log",
-        arm_allowed=True,
-        builtin_mock=True,
-        set_params=set_params,
-        resume=resume,
-        controller=controller,
+    plan = _plan(
+        tmp_path, mission_path, set_params=set_params, resume=resume, controller=controller
     )
     links: list[ScriptedLink] = []
 
@@ -581,7 +572,7 @@ def test_a_step_resumed_after_a_cut_goes_on_from_where_the_loss_stopped_it(
     from the loss, and the compensators wait for offboard. When the reference had run on
     through the outage (to 1.5 m ahead, moving) and the compensators had wound up against
     the autopilot's Hold, the vehicle pitched to 29° at 2.65 m/s (2.4° and 1.0 m/s uncut)."""
-    import yaml
+    from short_missions import write_mission
 
     config = write_config(tmp_path, "x650-wall-clock.yaml")
     mission = {
@@ -596,19 +587,7 @@ def test_a_step_resumed_after_a_cut_goes_on_from_where_the_loss_stopped_it(
         ],
         "criteria": {"steady_max_abs": {"x": 1.0, "y": 1.0, "z": 1.0}},
     }  # fmt: skip
-    mission_path = tmp_path / "resumed_step.yaml"
-    mission_path.write_text(yaml.safe_dump(mission), encoding="utf-8")
-    plan = FlightPlan(
-        mission=load_mission(mission_path),
-        mission_path=str(mission_path),
-        config=load_controller_config(REPO / "configs/x650.yaml"),
-        config_path="configs/x650.yaml",
-        log_dir=tmp_path / "log",
-        arm_allowed=True,
-        builtin_mock=True,
-        set_params=True,
-        resume=True,
-    )
+    plan = _plan(tmp_path, write_mission(tmp_path, mission), set_params=True, resume=True)
     link = LinkChoice(url=None, mock_link=lambda inner: ScriptedLink(inner, [(5.0, _cut(5.0))]))
     report = fly(plan, link, _Quiet()).report
     assert report["link_watch"]["resumes"] == 1, report["failsafes"]
@@ -723,24 +702,30 @@ def test_a_takeover_stops_the_setpoints_at_once_not_at_the_next_heartbeat(
     assert -0.025 <= setpoints[-1] - switch <= 0.025
 
 
-def test_telemetry_loss_with_a_live_link_still_lands(tmp_path: Path) -> None:
-    """The link-loss rule must not swallow the stale-telemetry landing: with HEARTBEATs
-    still arriving, stale telemetry for 1 s lands the vehicle."""
+class _TelemetryGap(ScriptedLink):
+    """Drops ATTITUDE and LOCAL_POSITION_NED from ``gap_from`` for ``gap_s``; HEARTBEATs
+    and everything else go on (a busy radio, an estimator that stopped publishing)."""
 
-    class NoTelemetry(ScriptedLink):
-        blocked_from = math.inf
+    gap_from = math.inf
+    gap_s = math.inf
 
-        def _on_bytes(self, data: bytes) -> None:
-            now = asyncio.get_running_loop().time()
-            if now >= self.blocked_from and message_id(data) in (ATTITUDE, 32):
-                return
-            super()._on_bytes(data)
+    def _on_bytes(self, data: bytes) -> None:
+        now = asyncio.get_running_loop().time()
+        if self.gap_from <= now < self.gap_from + self.gap_s and message_id(data) in (ATTITUDE, 32):
+            return
+        super()._on_bytes(data)
 
-    def block(link: ScriptedLink, now: float) -> None:
-        link.blocked_from = now  # type: ignore[attr-defined]
 
-    mission_path = write_hover(tmp_path, hover_s=8.0)
-    plan = FlightPlan(
+def _gap(seconds: float):
+    def action(link: ScriptedLink, now: float) -> None:
+        link.gap_from, link.gap_s = now, seconds  # type: ignore[attr-defined]
+
+    return action
+
+
+def _plan(tmp_path: Path, mission_path: Path, **choices: Any) -> FlightPlan:
+    """A lockstep flight of ``mission_path`` on the shipped x650 config."""
+    return FlightPlan(
         mission=load_mission(mission_path),
         mission_path=str(mission_path),
         config=load_controller_config(REPO / "configs/x650.yaml"),
@@ -748,29 +733,20 @@ def test_telemetry_loss_with_a_live_link_still_lands(tmp_path: Path) -> None:
         log_dir=tmp_path / "log",
         arm_allowed=True,
         builtin_mock=True,
+        **choices,
     )
-    outcome = fly(
-        plan,
-        LinkChoice(url=None, mock_link=lambda inner: NoTelemetry(inner, [(3.0, block)])),
-        _Quiet(),
+
+
+def test_telemetry_loss_with_a_live_link_still_lands(tmp_path: Path) -> None:
+    """The link-loss rule must not swallow the stale-telemetry landing: with HEARTBEATs
+    still arriving, stale telemetry for 1 s lands the vehicle."""
+    plan = _plan(tmp_path, write_hover(tmp_path, hover_s=8.0))
+    link = LinkChoice(
+        url=None, mock_link=lambda inner: _TelemetryGap(inner, [(3.0, _gap(math.inf))])
     )
-    report = outcome.report
+    report = fly(plan, link, _Quiet()).report
     assert _has(report, "telemetry stale for more than 1 s: landing"), report["failsafes"]
     assert not _has(report, "link lost") and not _has(report, "a link loss")
-
-
-class _TelemetryGap(ScriptedLink):
-    """Drops ATTITUDE and LOCAL_POSITION_NED from ``gap_from`` for ``gap_s``; HEARTBEATs
-    and everything else go on (a busy radio, an estimator that stopped publishing)."""
-
-    gap_from = math.inf
-    gap_s = 0.0
-
-    def _on_bytes(self, data: bytes) -> None:
-        now = asyncio.get_running_loop().time()
-        if self.gap_from <= now < self.gap_from + self.gap_s and message_id(data) in (ATTITUDE, 32):
-            return
-        super()._on_bytes(data)
 
 
 @pytest.mark.parametrize("controller", ["paper", "cascade"])
@@ -782,24 +758,11 @@ def test_stale_telemetry_keeps_a_heavy_vehicle_at_its_height(
     learned, not the config's hover thrust, which dropped this 20 % heavy vehicle from
     2.0 m to 1.28 m."""
 
-    def gap(link: ScriptedLink, now: float) -> None:
-        link.gap_from, link.gap_s = now, 0.9  # type: ignore[attr-defined]  # (under the 1 s landing)
-
-    mission_path = write_hover(tmp_path, hover_s=8.0, height_m=2.0)
-    plan = FlightPlan(
-        mission=load_mission(mission_path),
-        mission_path=str(mission_path),
-        config=load_controller_config(REPO / "configs/x650.yaml"),
-        config_path="configs/x650.yaml",
-        log_dir=tmp_path / "log",
-        arm_allowed=True,
-        builtin_mock=True,
-        controller=controller,
-    )
+    plan = _plan(tmp_path, write_hover(tmp_path, hover_s=8.0, height_m=2.0), controller=controller)
     link = LinkChoice(
         url=None,
         mock_scenario="mass_error",
-        mock_link=lambda inner: _TelemetryGap(inner, [(6.0, gap)]),
+        mock_link=lambda inner: _TelemetryGap(inner, [(6.0, _gap(0.9))]),  # (under 1 s: no landing)
     )
     outcome = fly(plan, link, _Quiet())
     assert _has(outcome.report, "stale telemetry"), outcome.report["failsafes"]
@@ -839,16 +802,7 @@ def test_a_downlink_cut_while_tilted_against_wind_levels_the_vehicle_and_no_furt
     def cut_down(link: ScriptedLink, now: float) -> None:
         link.model.cut(now, 2.8, "down")  # (under the 3 s link loss: commanding goes on)
 
-    mission_path = write_hover(tmp_path, hover_s=12.0, height_m=3.0)
-    plan = FlightPlan(
-        mission=load_mission(mission_path),
-        mission_path=str(mission_path),
-        config=load_controller_config(REPO / "configs/x650.yaml"),
-        config_path="configs/x650.yaml",
-        log_dir=tmp_path / "log",
-        arm_allowed=True,
-        builtin_mock=True,
-    )
+    plan = _plan(tmp_path, write_hover(tmp_path, hover_s=12.0, height_m=3.0))
     link = LinkChoice(
         url=None,
         mock_builder=build,  # type: ignore[arg-type]
