@@ -141,8 +141,10 @@ async def test_a_device_that_stops_reading_gets_no_backlog_of_stale_setpoints(
         with contextlib.suppress(BlockingIOError):
             received += os.read(master, 65536)
         reader = MavlinkCodec(1, 1)
-        got = [m.time_boot_ms for m in reader.decode(bytes(received))]
-        assert reader.mav.total_receive_errors == 0 and not any(m is None for m in got)
+        decoded = reader.decode(bytes(received))
+        assert reader.mav.total_receive_errors == 0
+        assert {m.get_type() for m in decoded} == {"ATTITUDE"}
+        got = [m.time_boot_ms for m in decoded]
         assert len(got) == sent - transport.send_errors  # every frame not dropped, whole
         assert got == sorted(got) and got[0] == 0
     finally:
