@@ -159,8 +159,8 @@ async def test_a_late_refusal_of_the_request_before_does_not_end_the_next(
         return [_sys_status()] if len(first) == 3 else []
 
     link.on_command = answer_the_third
-    asked = await request_message(endpoint, "SYS_STATUS", resend_s=0.05, timeout_s=TIMEOUT_S)
-    assert asked.answer is not None and asked.attempts == 3
+    asked = await request_message(endpoint, "SYS_STATUS", resend_s=0.1, timeout_s=TIMEOUT_S)
+    assert asked.answer is not None and asked.attempts == 3  # owed for 0.2 s after it
     second: list[Any] = []
 
     def late_refusal_then_answer(msg: Any) -> list[Any]:
@@ -173,3 +173,40 @@ async def test_a_late_refusal_of_the_request_before_does_not_end_the_next(
     asked = await request_message(endpoint, "ATTITUDE", resend_s=0.05, timeout_s=TIMEOUT_S)
     assert asked.answer is not None and asked.answer.get_type() == "ATTITUDE"
     assert asked.attempts == 2
+
+
+async def test_the_final_ack_after_in_progress_is_not_taken_for_a_resends_late_one(
+    settings: Any,
+) -> None:
+    """An exchange that needed a resend owes the next one the ACK of its first send; its
+    own final ACK (after IN_PROGRESS) must not pay that off, or the late one, when it
+    comes, answers the next exchange."""
+    from mavdq.link import CommandSender, MavlinkEndpoint
+
+    link = _Scripted()
+    endpoint = MavlinkEndpoint(link, settings, name="scripted")
+    link.receiver(link.mav.heartbeat_encode(2, 12, 0, 0, 4, 3).pack(link.mav))
+    set_mode = mavlink.MAV_CMD_DO_SET_MODE
+    sends: list[Any] = []
+
+    def ack(result: int) -> Any:
+        return mavlink.MAVLink_command_ack_message(set_mode, result)
+
+    def script(msg: Any) -> list[Any]:
+        sends.append(msg)
+        if len(sends) == 1:
+            return []  # its ACK comes late, with the next exchange's
+        if len(sends) == 2:  # IN_PROGRESS now, the final ACCEPTED in a later read
+            final = ack(ACCEPTED).pack(link.mav)
+            asyncio.get_running_loop().call_later(0.01, link.receiver, final)
+            return [ack(mavlink.MAV_RESULT_IN_PROGRESS)]
+        return [ack(mavlink.MAV_RESULT_DENIED), ack(ACCEPTED)]  # the late one, then its own
+
+    link.on_command = script
+    sender = CommandSender(endpoint, settings.command)
+    # a resend every 0.5 s: the late ACK is owed for 0.5 s after the answer, a margin of
+    # a loaded machine's whole turns of the loop over the 10 ms the final takes
+    first = await sender.long(set_mode, (1, 4), timeout=0.5)
+    assert (first.result, first.attempts) == (ACCEPTED, 2)
+    second = await sender.long(set_mode, (1, 4), timeout=0.5)
+    assert (second.result, second.attempts) == (ACCEPTED, 1)

@@ -105,8 +105,10 @@ class CommandSender:
                     command,
                     None,
                 )
-            owe_late_acks(self.endpoint, command, asked.attempts - 1, started)
+            answered = loop.time()
             ack = await self._final(acks, asked.answer, command, target.system)
+        # owed once the exchange is over: its own final ACK must not count as a late one
+        owe_late_acks(self.endpoint, command, asked.attempts - 1, started, answered)
         if ack.result != mavlink.MAV_RESULT_ACCEPTED:
             raise CommandRejected(
                 f"{command_name(command)} refused by system {target.system}: "

@@ -184,11 +184,18 @@ def late_acks(endpoint: MavlinkEndpoint, command: int) -> Callable[[], bool]:
     return skip
 
 
-def owe_late_acks(endpoint: MavlinkEndpoint, command: int, count: int, started: float) -> None:
-    """An exchange of ``command`` that began at ``started`` (loop time) ends with ``count``
-    of its sends' ACKs not seen: those that still come before the next exchange of it
-    are counted off, and the next one passes over the rest, for as long again as this
-    one took (PX4 sends a requested message before its ACK: that ACK comes at once)."""
+def owe_late_acks(
+    endpoint: MavlinkEndpoint,
+    command: int,
+    count: int,
+    started: float,
+    answered: float | None = None,
+) -> None:
+    """An exchange of ``command`` that began at ``started`` and was answered at
+    ``answered`` (loop times; default now) ends with ``count`` of its sends' ACKs not
+    seen: those that still come before the next exchange of it are counted off, and the
+    next one passes over the rest, for as long again after the answer as the answer took
+    (PX4 sends a requested message before its ACK: that ACK comes at once)."""
     owing = _LATE_ACKS.setdefault(endpoint, {})
     previous = owing.pop(command, None)
     if previous is not None and previous.subscription is not None:
@@ -196,8 +203,8 @@ def owe_late_acks(endpoint: MavlinkEndpoint, command: int, count: int, started: 
     if count <= 0:
         return
     loop = asyncio.get_running_loop()
-    now = loop.time()
-    owed = _Owed(count, now + (now - started))
+    end = loop.time() if answered is None else answered
+    owed = _Owed(count, end + (end - started))
     addressed = ack_for_us(endpoint, command)
 
     def paid(msg: Message, _t: float) -> None:
