@@ -81,8 +81,8 @@ def prearm_verdict(sys_status: Message | None) -> tuple[bool | None, str]:
     ArduPilot (GCS_Common.cpp update_sensor_status_flags) sets it present always and
     enabled while any arming check is: present but not enabled is ARMING_CHECK 0, no
     verdict. PX4 (streams/SYS_STATUS.hpp) sets health alone, while it could arm in its
-    current mode, never present or enabled, so neither means PX4's verdict in health
-    (MAVSDK's is_armable reads health alone too).
+    current mode, never present or enabled: with neither set, health alone is the
+    verdict (as MAVSDK's is_armable reads it).
     """
     if sys_status is None:
         return False, "no SYS_STATUS"
